@@ -2,7 +2,9 @@
 
 Tracks every sequence of the split with one preset (all three classes in one tracker), times
 the tracking alone (detections already in memory, no file I/O; the first sequence is run once
-before timing so that numba compilation is not counted), then evaluates at 3D IoU 0.25 and 0.5::
+before timing so that numba compilation is not counted), then evaluates the result files at
+3D IoU 0.25 and 0.5, written with each score column (``frame``: the online per-frame scores;
+``track``: each track's mean, see :func:`easypoly.datasets.kitti.run.track_level_scores`)::
 
     /work/venv/bin/python benchmarks/kitti_bench.py --data ../shared/data/kitti \
         --out benchmarks/results/kitti_val.json
@@ -19,12 +21,32 @@ import time
 from pathlib import Path
 
 from easypoly.config import load_config
-from easypoly.datasets.kitti import read_labels, read_results
-from easypoly.datasets.kitti.run import load_split_inputs, track_split
+from easypoly.datasets.kitti import CLASS_TO_KITTI_TYPE, read_labels, read_results
+from easypoly.datasets.kitti.run import (
+    SCORE_MODES,
+    confident_tracks,
+    load_split_inputs,
+    track_split,
+)
 from easypoly.eval.hota import evaluate_sequences
 from easypoly.eval.kitti import evaluate_class
 
 CLASSES = ("car", "pedestrian", "cyclist")
+HOTA_CLASSES = ("car", "pedestrian")  # the classes TrackEval's Kitti2DBox evaluates
+
+
+def train_thresholds(config, data: Path) -> dict[str, float]:
+    """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
+    inputs = load_split_inputs(
+        data / "detections/pointrcnn", data / "splits/train.seqmap", data / "calib"
+    )
+    seqmap = [(s, n) for s, n, _, _ in inputs]
+    labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
+    results, _ = track_split(config, inputs, None, scores="track")
+    return {
+        CLASS_TO_KITTI_TYPE[c]: evaluate_class(labels, results, seqmap, c, 0.25)["score_threshold"]
+        for c in HOTA_CLASSES
+    }
 
 
 def main() -> int:
@@ -46,18 +68,29 @@ def main() -> int:
         runs.append(run)
     best = min(runs, key=lambda r: r.seconds)
     seqmap = [(s, n) for s, n, _, _ in inputs]
-    # evaluate what a user gets: the result files as written
-    with tempfile.TemporaryDirectory() as tmp:
-        track_split(config, inputs, tmp)
-        results = {s: read_results(Path(tmp) / f"{s}.txt") for s, _ in seqmap}
     labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
-    start = time.perf_counter()
-    mot = {
-        str(iou): {c: evaluate_class(labels, results, seqmap, c, iou) for c in CLASSES}
-        for iou in (0.25, 0.5)
+    mot, eval_s = {}, 0.0
+    for scores in SCORE_MODES:
+        # evaluate what a user gets: the result files as written
+        with tempfile.TemporaryDirectory() as tmp:
+            track_split(config, inputs, tmp, scores=scores)
+            results = {s: read_results(Path(tmp) / f"{s}.txt") for s, _ in seqmap}
+        start = time.perf_counter()
+        mot[scores] = {
+            str(iou): {c: evaluate_class(labels, results, seqmap, c, iou) for c in CLASSES}
+            for iou in (0.25, 0.5)
+        }
+        eval_s = time.perf_counter() - start
+    # HOTA takes every box as given (no score ranking): as written, and on the tracks above
+    # the best-MOTA score threshold of the train split (track scores; never picked on val)
+    min_score = train_thresholds(config, data)
+    confident = {s: confident_tracks(r, min_score) for s, r in results.items()}
+    hota = {
+        "all tracks": {c: evaluate_sequences(labels, results, seqmap, c) for c in HOTA_CLASSES},
+        "train threshold": {
+            c: evaluate_sequences(labels, confident, seqmap, c) for c in HOTA_CLASSES
+        },
     }
-    eval_s = time.perf_counter() - start
-    hota = {c: evaluate_sequences(labels, results, seqmap, c) for c in ("car", "pedestrian")}
     summary = {
         "seqmap": args.seqmap,
         "config": args.config,
@@ -65,22 +98,25 @@ def main() -> int:
         "tracking_seconds": best.seconds,
         "fps": best.fps,
         "fps_runs": [r.fps for r in runs],
-        "eval_seconds_two_thresholds": eval_s,
+        "eval_seconds_two_thresholds": eval_s,  # one score column
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus",
-        "kitti_3d_mot": mot,
+        "kitti_3d_mot_by_scores": mot,
         "hota": hota,
+        "hota_train_thresholds": min_score,
     }
     print(f"{best.frames} frames in {best.seconds:.2f} s: {best.fps:.0f} frames/s")
-    for iou, per_class in mot.items():
+    for (scores, iou), per_class in (((m, i), r) for m in mot for i, r in mot[m].items()):
         for c, r in per_class.items():
             print(
-                f"IoU {iou} {c:<10} sAMOTA {100 * r['sAMOTA']:6.2f} AMOTA {100 * r['AMOTA']:6.2f}"
+                f"scores {scores:<5} IoU {iou} {c:<10} sAMOTA {100 * r['sAMOTA']:6.2f}"
+                f" AMOTA {100 * r['AMOTA']:6.2f}"
                 f" MOTA {100 * r['MOTA']:6.2f} MOTP {100 * r['MOTP']:6.2f} IDS {r['IDS']:4d}"
                 f" FRAG {r['FRAG']:4d} FP {r['FP']:5d} FN {r['FN']:5d}"
             )
-    for c, r in hota.items():
+    print("train thresholds (track scores):", min_score)
+    for (which, c), r in (((w, c), r) for w in hota for c, r in hota[w].items()):
         print(
-            f"HOTA {c:<10} HOTA {100 * r['HOTA']:.3f} DetA {100 * r['DetA']:.3f} "
+            f"{which:<15} HOTA {c:<10} HOTA {100 * r['HOTA']:.3f} DetA {100 * r['DetA']:.3f} "
             f"AssA {100 * r['AssA']:.3f} MOTA {100 * r['MOTA']:.3f} IDF1 {100 * r['IDF1']:.3f}"
         )
     if args.out:

@@ -3,8 +3,12 @@
 Each class is tuned on its own, one process per class side by side (the tracker never lets
 classes compete, and every parameter sampled here is per class, life-cycle and matcher
 included, so it only touches its class): objective = sAMOTA + MOTA at 3D IoU 0.25 on
-``splits/train.seqmap``. ``--merge`` joins the per-class winners into one preset, prints the
-YAML and optionally writes it; a class takes its winner only when the train gain over the
+``splits/train.seqmap``, evaluated with exact track means (``exact_means=True``: without the
+reference's re-averaging drift, which otherwise adds several points of noise per trial on the
+few, long pedestrian and cyclist tracks of train; see :mod:`easypoly.eval.kitti`). The first
+trials are the current preset's values, a plain start and an AB3DMOT-like life-cycle.
+``--merge`` joins the per-class winners into one preset, prints the YAML and optionally
+writes it; a class takes its winner only when the train gain over the
 current preset exceeds ``--min-se`` (2) jackknife standard errors over the train sequences
 (the train split holds few pedestrians and cyclists), else it keeps its preset values::
 
@@ -22,8 +26,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 from easypoly.config import config_to_yaml, load_config
 from easypoly.datasets.kitti import read_labels
@@ -93,11 +100,23 @@ def sample(trial, cls: str) -> dict:
     return {**out, **FIXED}
 
 
+def tuned_config(overrides: dict):
+    """The kitti preset with ``overrides``; a class whose motion parameters are overridden
+    gets only those (not merged with the preset's, which may belong to another model)."""
+    data = load_config("kitti").to_dict()
+    for cls in overrides.get("motion.params", {}):
+        data["motion"]["params"].pop(cls, None)
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "base.yaml"
+        base.write_text(yaml.safe_dump(data, sort_keys=False))
+        return load_config(base, overrides)
+
+
 def score(overrides: dict, inputs, labels, seqmap, classes) -> dict[str, dict]:
     """Track train with ``overrides`` over the kitti preset; figures per class."""
-    config = load_config("kitti", overrides)
+    config = tuned_config(overrides)
     results, run = track_split(config, inputs, None)
-    out = {c: evaluate_class(labels, results, seqmap, c, 0.25) for c in classes}
+    out = {c: evaluate_class(labels, results, seqmap, c, 0.25, exact_means=True) for c in classes}
     for c in out:
         out[c]["fps"] = run.fps
     return out
@@ -118,6 +137,44 @@ AB3DMOT_LIKE = {  # its life-cycle: max_age 2, min_hits 3, output the detection 
     **START, "max_age": 2, "min_hit": 3, "punish_num": 0, "score_update": "detection",
     "threshold1": 1.5,
 }  # fmt: skip
+
+
+def preset_params(cls: str) -> dict:
+    """The current kitti preset's values for class ``cls`` as trial parameters of :func:`sample`."""
+    config = load_config("kitti")
+    motion, assoc, life = config.motion, config.association, config.lifecycle
+    model = motion.model.get(cls)
+    noise = motion.params.get(cls)
+    threshold2 = assoc.stage2.threshold.get(cls)
+
+    def one(value):
+        return value if not isinstance(value, dict) else value.get(cls, value.get("default"))
+
+    params = {
+        "model": model,
+        "pos_std": noise["pos_std"],
+        "yaw_std": noise["yaw_std"],
+        "init_vel_std": noise["init_vel_std_unknown"],
+        **{name: noise[name] for name in MODEL_NOISE[model]},
+        "metric1": assoc.stage1.metric.get(cls),
+        "threshold1": assoc.stage1.threshold.get(cls),
+        "metric2": assoc.stage2.metric.get(cls),
+        "stage2": threshold2 > 0,
+        "score_threshold": config.preprocess.score_threshold.get(cls),
+        "nms": config.preprocess.nms.threshold.get(cls) if config.preprocess.nms.enabled else 1.0,
+        "size_mode": config.filter.size.mode.get(cls),
+        "size_window": config.filter.size.window.get(cls),
+        "max_age": life.max_age.get(cls),
+        "decay": life.score_predict.decay.get(cls),
+        "death": life.death.threshold.get(cls),
+        "min_hit": one(life.min_hit),
+        "punish_num": one(life.punish_num),
+        "score_update": one(life.score_update),
+        "matcher": one(assoc.matcher),
+    }
+    if params["stage2"]:
+        params["threshold2"] = threshold2
+    return params
 
 
 def tune_class(
@@ -156,7 +213,7 @@ def tune_class(
         load_if_exists=True,
     )
     if not study.trials:
-        for params in [START, AB3DMOT_LIKE, *warm]:
+        for params in [preset_params(cls), START, AB3DMOT_LIKE, *warm]:
             study.enqueue_trial({**START, **params}, skip_if_exists=True)
     study.optimize(objective, n_trials=trials, timeout=timeout)
     t = study.best_trial
@@ -181,9 +238,12 @@ def jackknife_gain(cls, overrides, inputs, labels, seqmap) -> tuple[float, float
     only = [(s, n, d.take(d.obj_type == KITTI_TYPE[cls]), c) for s, n, d, c in inputs]
     objectives = []
     for ov in ({"classes": [cls]}, overrides):
-        results, _ = track_split(load_config("kitti", ov), only, None)
+        results, _ = track_split(tuned_config(ov), only, None)
         folds = [seqmap] + [[x for x in seqmap if x != left] for left in seqmap]
-        res = [objective_value(evaluate_class(labels, results, f, cls, 0.25)) for f in folds]
+        res = [
+            objective_value(evaluate_class(labels, results, f, cls, 0.25, exact_means=True))
+            for f in folds
+        ]
         objectives.append(np.array(res))
     gain = objectives[1] - objectives[0]
     loo = gain[1:]
@@ -218,7 +278,7 @@ def merge(classes, inputs, labels, seqmap, out_dir: Path, trials_note: str, min_
                     merged[key] = dict(old) if isinstance(old, dict) else {"default": old}
                 merged[key].update(value)
     res = score(merged, inputs, labels, seqmap, classes)
-    config = load_config("kitti", merged)
+    config = tuned_config(merged)
     summary = {
         "per_class": best,
         "adopted": adopted,

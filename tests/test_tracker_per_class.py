@@ -12,8 +12,8 @@ import pytest
 
 from easypoly.boxes import Boxes
 from easypoly.classes import CLASS_ID
-from easypoly.config import load_config
-from easypoly.config.schema import PerClass, for_class
+from easypoly.config import config_from_dict, load_config
+from easypoly.config.schema import PerClass, TrackerConfig, for_class
 from easypoly.errors import InputError
 from easypoly.tracker import Tracker
 
@@ -26,6 +26,19 @@ PER_CLASS = {
     },
     "association.matcher": {"default": "hungarian", "pedestrian": "greedy", "cyclist": "dto"},
 }  # fmt: skip
+
+
+def _kitti(values: dict) -> TrackerConfig:
+    """The kitti preset with the dotted keys of ``values`` replaced (not merged: the preset's
+    own per-class values must not leak into these tests)."""
+    data = load_config("kitti").to_dict()
+    for key, value in values.items():
+        *parents, last = key.split(".")
+        node = data
+        for part in parents:
+            node = node[part]
+        node[last] = value
+    return config_from_dict(data)
 
 
 def _scene(seed: int, frames: int = 40) -> list[Boxes]:
@@ -74,11 +87,11 @@ def _per_class_outputs(config, frames, only: str | None = None):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_per_class_settings_equal_one_class_trackers(seed):
     frames = _scene(seed)
-    mixed = load_config("kitti", PER_CLASS)
+    mixed = _kitti(PER_CLASS)
     together = _per_class_outputs(mixed, frames)
     for c in CLASSES:
         scalars = {key: PerClass[object](value).get(c) for key, value in PER_CLASS.items()}
-        alone = _per_class_outputs(load_config("kitti", {"classes": [c], **scalars}), frames, c)
+        alone = _per_class_outputs(_kitti({"classes": [c], **scalars}), frames, c)
         id_map: dict[int, int] = {}
         for f, (a, b) in enumerate(zip(together, alone, strict=True)):
             rows_a, ids_a = a[c]
@@ -93,9 +106,9 @@ def test_scalars_stay_scalars_and_mappings_resolve():
     plain = load_config("kitti", {"lifecycle.min_hit": 2, "association.matcher": "greedy"})
     assert plain.lifecycle.min_hit == 2 and plain.association.matcher == "greedy"
     assert plain.to_dict()["lifecycle"]["min_hit"] == 2
-    mixed = load_config("kitti", PER_CLASS)
+    mixed = _kitti(PER_CLASS)
     assert mixed.to_dict()["lifecycle"]["min_hit"] == PER_CLASS["lifecycle.min_hit"]
-    assert load_config("kitti", mixed.to_dict()) == mixed
+    assert config_from_dict(mixed.to_dict()) == mixed
     params = {c: mixed.lifecycle.params(c) for c in CLASSES}
     assert [params[c].min_hit for c in CLASSES] == [1, 3, 2]
     assert [params[c].punish_num for c in CLASSES] == [2, 0, 1]
@@ -116,4 +129,4 @@ def test_scalars_stay_scalars_and_mappings_resolve():
 )
 def test_bad_per_class_values_are_named(overrides, message):
     with pytest.raises(InputError, match=message):
-        load_config("kitti", overrides)
+        _kitti(overrides)

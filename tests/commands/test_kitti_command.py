@@ -124,3 +124,53 @@ def test_eval_rejects_unknown_class(tmp_path):
         ]
     )  # fmt: skip
     assert rc == 2
+
+
+def test_track_scores_and_exact_means(tmp_path):
+    _write_world(tmp_path)
+    runs = {}
+    for mode in ("frame", "track"):
+        out = tmp_path / mode
+        rc = main(
+            [
+                "kitti", "track", "--detections", str(tmp_path / "det"), "--seqmap",
+                str(tmp_path / "seqmap"), "--calib", str(tmp_path / "calib"), "--out", str(out),
+                "--scores", mode, "--quiet",
+            ]
+        )  # fmt: skip
+        assert rc == 0
+        runs[mode] = read_results(out / "0000.txt")
+    frame, track = runs["frame"], runs["track"]
+    np.testing.assert_array_equal(frame.track_id, track.track_id)
+    for tid in np.unique(track.track_id):
+        sel = track.track_id == tid
+        assert np.all(track.score[sel] == track.score[sel][0])
+        assert track.score[sel][0] == pytest.approx(frame.score[sel].mean(), abs=1e-9)
+    metrics = tmp_path / "metrics.json"
+    rc = main(
+        [
+            "kitti", "eval", "--labels", str(tmp_path / "labels"), "--results",
+            str(tmp_path / "track"), "--seqmap", str(tmp_path / "seqmap"),
+            "--exact-means", "--hota-min-score", "car=2.0", "--out-metrics", str(metrics),
+        ]
+    )  # fmt: skip
+    assert rc == 0
+    data = json.loads(metrics.read_text())
+    assert data["exact_means"] is True
+    assert data["kitti_3d_mot"]["car"]["TP"] > 0
+    assert data["hota"]["car"]["HOTA"] == 0.0  # no car track has a mean score of 2
+    assert data["hota"]["pedestrian"]["HOTA"] > 0.5  # no threshold for pedestrians
+
+
+@pytest.mark.parametrize("item", ["car", "car=high", "truck=0.5"])
+def test_eval_rejects_bad_hota_min_score(tmp_path, capsys, item):
+    _write_world(tmp_path)
+    rc = main(
+        [
+            "kitti", "eval", "--labels", str(tmp_path / "labels"), "--results",
+            str(tmp_path / "labels"), "--seqmap", str(tmp_path / "seqmap"),
+            "--hota-min-score", item,
+        ]
+    )  # fmt: skip
+    assert rc == 2
+    assert "--hota-min-score" in capsys.readouterr().err

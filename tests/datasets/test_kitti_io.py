@@ -266,3 +266,65 @@ def test_projection_reproduces_pointrcnn_2d_boxes():
     assert visible.all()
     assert np.abs(box - det.bbox).max() < 0.1  # pixels
     assert _angle_diff(observation_angle(det.location, det.rotation_y), det.alpha).max() < 1e-3
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 5), st.floats(0.0, 1.0), st.sampled_from(["Car", "Cyclist"])),
+        min_size=1,
+        max_size=300,
+    )
+)
+def test_track_level_scores_exact_track_means(rows):
+    from easypoly.datasets.kitti.run import TRACK_SCORE_STEP, track_level_scores
+
+    n = len(rows)
+    objects = KittiObjects(
+        frame=np.arange(n),
+        track_id=np.array([r[0] for r in rows]),
+        obj_type=np.array([r[2] for r in rows], dtype="<U16"),
+        truncated=np.zeros(n),
+        occluded=np.zeros(n, dtype=np.int64),
+        alpha=np.zeros(n),
+        bbox=np.zeros((n, 4)),
+        dimensions=np.ones((n, 3)),
+        location=np.ones((n, 3)),
+        rotation_y=np.zeros(n),
+        score=np.array([r[1] for r in rows]),
+    )
+    out = track_level_scores(objects)
+    for key in {(r[2], r[0]) for r in rows}:
+        sel = (objects.obj_type == key[0]) & (objects.track_id == key[1])
+        values = out.score[sel]
+        assert np.all(values == values[0])  # one score per track (type and id)
+        assert abs(values[0] - objects.score[sel].mean()) <= TRACK_SCORE_STEP
+        # the reference's arithmetic: a Python sum of the copies over their count, repeated
+        again = values[0]
+        for _ in range(3):
+            again = sum([again] * int(sel.sum())) / float(sel.sum())
+        assert again == values[0]
+    np.testing.assert_array_equal(out.frame, objects.frame)
+
+
+def test_confident_tracks_keeps_whole_tracks_by_mean_score():
+    from easypoly.datasets.kitti.run import confident_tracks
+
+    n = 6
+    objects = KittiObjects(
+        frame=np.array([0, 1, 2, 0, 1, 0]),
+        track_id=np.array([1, 1, 1, 2, 2, 3]),
+        obj_type=np.array(["Car", "Car", "Car", "Car", "Car", "Pedestrian"], dtype="<U16"),
+        truncated=np.zeros(n),
+        occluded=np.zeros(n, dtype=np.int64),
+        alpha=np.zeros(n),
+        bbox=np.zeros((n, 4)),
+        dimensions=np.ones((n, 3)),
+        location=np.ones((n, 3)),
+        rotation_y=np.zeros(n),
+        score=np.array([0.9, 0.1, 0.8, 0.6, 0.5, 0.2]),  # means: 0.6, 0.55, 0.2
+    )
+    kept = confident_tracks(objects, {"Car": 0.58})
+    np.testing.assert_array_equal(kept.track_id, [1, 1, 1, 3])  # a low frame does not cut a track
+    assert len(confident_tracks(objects, {"Car": 0.0, "Pedestrian": 0.5}).frame) == 5
+    assert len(confident_tracks(KittiObjects.empty(), {"Car": 0.5}).frame) == 0

@@ -1,8 +1,9 @@
 """Golden KITTI accuracy check: the bundled ``kitti`` preset on the val split (real data).
 
 Tracks the 11 val sequences (PointRCNN detections) and evaluates them with the KITTI 3D MOT
-protocol at 3D IoU 0.25. The figures must stay within a tolerance of the recorded ones (a
-regression check on accuracy, not a timing). Update GOLDEN only together with the preset.
+protocol at 3D IoU 0.25, with the per-frame and with the track-level score column. The figures
+must stay within a tolerance of the recorded ones (a regression check on accuracy, not a
+timing). Update GOLDEN only together with the preset.
 """
 
 import pytest
@@ -10,11 +11,14 @@ from shared_data import KITTI
 
 from easypoly.config import load_config
 from easypoly.datasets.kitti import read_labels
-from easypoly.datasets.kitti.run import load_split_inputs, track_split
+from easypoly.datasets.kitti.run import load_split_inputs, track_level_scores, track_split
 from easypoly.eval.kitti import evaluate_class
 
-#: class -> (sAMOTA, MOTA) in percent, benchmarks/kitti_bench.py with the kitti preset.
-GOLDEN = {"car": (90.84, 87.06), "pedestrian": (76.82, 68.14), "cyclist": (85.40, 84.42)}
+#: score column -> class -> (sAMOTA, MOTA) in percent, benchmarks/kitti_bench.py, kitti preset.
+GOLDEN = {
+    "frame": {"car": (93.12, 87.76), "pedestrian": (76.82, 68.14), "cyclist": (85.40, 84.42)},
+    "track": {"car": (93.42, 87.76), "pedestrian": (78.12, 68.14), "cyclist": (92.93, 84.42)},
+}
 TOLERANCE = 0.5  # percentage points
 
 
@@ -29,7 +33,9 @@ def test_kitti_preset_val_figures():
     assert run.frames == 3908
     seqmap = [(s, n) for s, n, _, _ in inputs]
     labels = {s: read_labels(KITTI / "label_02" / f"{s}.txt") for s, _ in seqmap}
-    for cls, (samota, mota) in GOLDEN.items():
-        res = evaluate_class(labels, results, seqmap, cls, 0.25)
-        assert 100 * res["sAMOTA"] == pytest.approx(samota, abs=TOLERANCE), cls
-        assert 100 * res["MOTA"] == pytest.approx(mota, abs=TOLERANCE), cls
+    columns = {"frame": results, "track": {s: track_level_scores(r) for s, r in results.items()}}
+    for scores, golden in GOLDEN.items():
+        for cls, (samota, mota) in golden.items():
+            res = evaluate_class(labels, columns[scores], seqmap, cls, 0.25)
+            assert 100 * res["sAMOTA"] == pytest.approx(samota, abs=TOLERANCE), (scores, cls)
+            assert 100 * res["MOTA"] == pytest.approx(mota, abs=TOLERANCE), (scores, cls)

@@ -184,3 +184,35 @@ def test_golden_reference_tracker_figures():
     assert round(100 * res["sAMOTA"], 2) == pytest.approx(96.04)
     assert round(100 * res["MOTA"], 2) == pytest.approx(88.51)
     assert (res["IDS"], res["FP"], res["FN"], res["n_gt"]) == (5, 524, 434, 8379)
+
+
+def _drifting_pair(n=50):
+    """Two perfect car tracks; track 7's scores alternate 0.7 / 0.9, whose mean
+    (0.7999999999999997) re-averages to a smaller value, below its own score threshold."""
+    gt = [_gt(f, 1, 0.0, 10.0 + f) for f in range(n)] + [_gt(f, 2, 5.0, 20.0) for f in range(n)]
+    tr = [_tr(f, 7, 0.0, 10.0 + f, score=0.7 if f % 2 else 0.9) for f in range(n)]
+    tr += [_tr(f, 8, 5.0, 20.0, score=0.95) for f in range(n)]
+    return _objects(gt), _objects(tr)
+
+
+def test_reaveraging_drift_drops_the_threshold_track():
+    gt, tr = _drifting_pair()
+    args = ({"s": gt}, {"s": tr}, [("s", 50)], "car")
+    faithful = evaluate_class(*args)
+    exact = evaluate_class(*args, exact_means=True)
+    # the reference loses track 7 at every recall level above 1/2 (its own threshold)
+    assert exact["sAMOTA"] == pytest.approx(1.0)
+    assert faithful["sAMOTA"] < 0.9
+    # every sampled threshold is re-evaluated with re-averaged means, the best-MOTA one too
+    assert (faithful["MOTA"], faithful["FN"]) == (pytest.approx(0.5), 50)
+    assert (exact["MOTA"], exact["FN"]) == (pytest.approx(1.0), 0)
+
+
+def test_track_level_scores_are_immune_to_the_drift():
+    from easypoly.datasets.kitti.run import track_level_scores
+
+    gt, tr = _drifting_pair()
+    tr = track_level_scores(tr)
+    args = ({"s": gt}, {"s": tr}, [("s", 50)], "car")
+    assert evaluate_class(*args)["sAMOTA"] == evaluate_class(*args, exact_means=True)["sAMOTA"]
+    assert evaluate_class(*args)["sAMOTA"] == pytest.approx(1.0)

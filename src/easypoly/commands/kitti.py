@@ -7,8 +7,12 @@ through the sigmoid), tracks each sequence of the seqmap at 10 Hz in the ground-
 result format with 2D boxes projected through the sequence's P2, plus the resolved
 configuration as ``OUT/config.yaml``.
 
-``easypoly kitti eval --labels DIR --results DIR --seqmap FILE [--iou 0.25]`` prints the KITTI
-3D MOT figures (AB3DMOT protocol) per class and HOTA for car and pedestrian (2D boxes).
+``--scores track`` writes each track's mean score in all of its rows instead of the score of
+each frame (see :func:`easypoly.datasets.kitti.run.track_level_scores`).
+
+``easypoly kitti eval --labels DIR --results DIR --seqmap FILE [--iou 0.25] [--exact-means]``
+prints the KITTI 3D MOT figures (AB3DMOT protocol) per class and HOTA for car and pedestrian
+(2D boxes).
 """
 
 from __future__ import annotations
@@ -34,6 +38,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a config value, e.g. lifecycle.max_age.car=20 (repeatable)",
     )
+    track.add_argument(
+        "--scores",
+        choices=("frame", "track"),
+        default="frame",
+        help="score column: the tracker's score in each frame (default, online), or each "
+        "track's mean score, exact in binary (offline; immune to the 3D MOT evaluation's "
+        "re-averaging drift)",
+    )
     track.add_argument("--quiet", action="store_true", help="print nothing on success")
 
     ev = sub.add_parser("eval", help="KITTI 3D MOT and HOTA metrics", description=__doc__)
@@ -47,6 +59,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated classes (default: car,pedestrian,cyclist)",
     )
     ev.add_argument("--no-hota", action="store_true", help="skip the HOTA (2D) figures")
+    ev.add_argument(
+        "--hota-min-score",
+        action="append",
+        default=[],
+        metavar="CLASS=SCORE",
+        help="HOTA only on tracks whose mean score is at least SCORE, e.g. car=0.93 "
+        "(repeatable; pick it on train, e.g. its best-MOTA threshold)",
+    )
+    ev.add_argument(
+        "--exact-means",
+        action="store_true",
+        help="keep each track's first mean score at every threshold (the reference re-averages "
+        "the averaged scores, whose rounding can drop a track at its own threshold)",
+    )
     ev.add_argument("--out-metrics", default=None, help="write all figures as JSON here")
 
 
@@ -64,7 +90,7 @@ def _track(args: argparse.Namespace) -> int:
     config = load_config(args.config, parse_overrides(args.overrides))
     inputs = load_split_inputs(args.detections, args.seqmap, args.calib)
     out = Path(args.out)
-    _, run_info = track_split(config, inputs, out)
+    _, run_info = track_split(config, inputs, out, scores=args.scores)
     save_config(config, out / "config.yaml")
     if not args.quiet:
         print(
@@ -101,6 +127,7 @@ def format_table(mot: dict[str, dict], hota: dict[str, dict], iou: float) -> str
 
 def _eval(args: argparse.Namespace) -> int:
     from easypoly.datasets.kitti import read_seqmap
+    from easypoly.datasets.kitti.run import confident_tracks
     from easypoly.errors import EasyPolyError
     from easypoly.eval.hota import DISTRACTORS, evaluate_sequences, load_pairs
     from easypoly.eval.kitti import CLASS_RULES, evaluate_class
@@ -112,17 +139,50 @@ def _eval(args: argparse.Namespace) -> int:
         raise EasyPolyError(f"--classes: unknown {unknown}; known: {', '.join(CLASS_RULES)}")
     if not 0.0 < args.iou <= 1.0:
         raise EasyPolyError(f"--iou must be in (0, 1], got {args.iou}")
+    min_score = _hota_min_scores(args.hota_min_score)
     seqmap = read_seqmap(args.seqmap)
     labels, results = load_pairs(args.labels, args.results, seqmap)
-    mot = {c: evaluate_class(labels, results, seqmap, c, args.iou) for c in classes}
+    mot = {
+        c: evaluate_class(labels, results, seqmap, c, args.iou, exact_means=args.exact_means)
+        for c in classes
+    }
     hota = {}
     if not args.no_hota:
-        hota = {
-            c: evaluate_sequences(labels, results, seqmap, c) for c in classes if c in DISTRACTORS
-        }
+        kept = {s: confident_tracks(r, min_score) for s, r in results.items()}
+        hota = {c: evaluate_sequences(labels, kept, seqmap, c) for c in classes if c in DISTRACTORS}
     print(format_table(mot, hota, args.iou), file=sys.stdout)
     if args.out_metrics:
         atomic_write_json(
-            args.out_metrics, {"iou_threshold": args.iou, "kitti_3d_mot": mot, "hota": hota}, True
+            args.out_metrics,
+            {
+                "iou_threshold": args.iou,
+                "exact_means": args.exact_means,
+                "hota_min_score": args.hota_min_score,
+                "kitti_3d_mot": mot,
+                "hota": hota,
+            },
+            True,
         )
     return 0
+
+
+def _hota_min_scores(items: list[str]) -> dict[str, float]:
+    """``["car=0.9", ...]`` -> ``{"Car": 0.9, ...}`` (KITTI type names)."""
+    from easypoly.datasets.kitti import CLASS_TO_KITTI_TYPE
+    from easypoly.errors import EasyPolyError
+
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        kitti_type = CLASS_TO_KITTI_TYPE.get(name.strip()) if sep else None
+        try:
+            score = float(value)
+        except ValueError:
+            score = None
+        if kitti_type is None or score is None:
+            raise EasyPolyError(
+                f"--hota-min-score {item!r}: expected CLASS=SCORE with CLASS one of "
+                f"{', '.join(CLASS_TO_KITTI_TYPE)}"
+            )
+        out[kitti_type] = score
+    return out

@@ -27,8 +27,15 @@ the KITTI devkit; the rules, per class ``car``, ``pedestrian`` or ``cyclist``:
   0, 1)``; sAMOTA, AMOTA and AMOTP are the sums over the reached k divided by 40.
   MOTA, MOTP, IDS, FRAG, FP, FN are reported at the threshold with the best MOTA.
 
-The reference recomputes each track's mean from the already-averaged scores at every threshold,
-which moves a mean by a rounding step now and then; that sequence of means is reproduced too.
+The reference recomputes each track's mean from the already-averaged scores at every threshold
+(it overwrites the scores in place), which moves a mean by rounding steps; that sequence of means
+is reproduced too. It matters more than its size suggests: each threshold is the mean of one
+true-positive track, so when the re-averaged mean of that very track rounds below it, the whole
+track drops out at its own threshold, costing ``length / (r_k n_gt)`` of that level's sMOTA
+(several sAMOTA points on classes with few, long tracks). ``exact_means=True`` keeps the first
+mean of every track for all thresholds instead: the protocol without the rounding artefact.
+Result files whose rows of a track all carry one exactly representable score (see
+:func:`easypoly.datasets.kitti.run.track_level_scores`) score the same either way.
 Figures are fractions (MOTA 0.8624 is the table's 86.24).
 """
 
@@ -423,9 +430,13 @@ def evaluate_class(
     cls: str,
     iou_threshold: float = 0.25,
     min_height: float = 25.0,
+    exact_means: bool = False,
 ) -> dict[str, float]:
     """KITTI 3D MOT figures of one class: sAMOTA, AMOTA, AMOTP, and at the best-MOTA
-    threshold MOTA, MOTP, IDS, FRAG, FP, FN, TP, n_gt, score_threshold."""
+    threshold MOTA, MOTP, IDS, FRAG, FP, FN, TP, n_gt, score_threshold.
+
+    ``exact_means``: keep each track's first mean score at every threshold instead of the
+    reference's re-averaged one (see the module docstring)."""
     if cls not in CLASS_RULES:
         raise ValueError(f"class must be one of {', '.join(CLASS_RULES)}, got {cls!r}")
     data = _prepare(labels, results, seqmap, cls, iou_threshold, min_height)
@@ -436,7 +447,8 @@ def evaluate_class(
     def next_mean() -> np.ndarray:
         nonlocal mean
         current = mean
-        mean = _repeat_mean(mean, lengths)
+        if not exact_means:
+            mean = _repeat_mean(mean, lengths)
         return current
 
     first = _run_pass(data, next_mean(), -10000.0, valid)
@@ -474,11 +486,15 @@ def evaluate_kitti(
     seqmap_path: str | os.PathLike[str],
     classes: tuple[str, ...] = ("car", "pedestrian", "cyclist"),
     iou_threshold: float = 0.25,
+    exact_means: bool = False,
 ) -> dict[str, dict[str, float]]:
     """Evaluate result files against labels over a seqmap -> {class: figures}."""
     seqmap = read_seqmap(seqmap_path)
     labels, results = load_pairs(labels_dir, results_dir, seqmap)
-    return {c: evaluate_class(labels, results, seqmap, c, iou_threshold) for c in classes}
+    return {
+        c: evaluate_class(labels, results, seqmap, c, iou_threshold, exact_means=exact_means)
+        for c in classes
+    }
 
 
 __all__ = [

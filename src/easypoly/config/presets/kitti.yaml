@@ -3,29 +3,29 @@
 # are probabilities: the KITTI reader maps PointRCNN's logits through the sigmoid.
 # Tuned by benchmarks/kitti_tune.py on splits/train.seqmap only (objective sAMOTA +
 # MOTA at 3D IoU 0.25, each class on its own; see benchmarks/results/kitti_tune).
-# Round 3 searched per class over min_hit, punish_num, score update, matcher and NMS
-# as well; no class's winner beat these values on train by 2 jackknife standard
-# errors over the train sequences (round3/merged.json), so they stand.
+# Round 4 scored trials with exact track means (no re-averaging drift, see
+# easypoly.eval.kitti): car took its winner (train gain 5.26, jackknife SE 1.77);
+# the pedestrian (+7.70, SE 8.53) and cyclist (+13.13, SE 11.85) winners stayed under
+# 2 SE on train's few tracks, so those classes keep their round-3 values.
 classes: [car, pedestrian, cyclist]
 preprocess:
-  score_threshold: {default: 0.0, car: 0.23613881541392806, pedestrian: 0.13398709143742626,
+  score_threshold: {default: 0.0, car: 0.1780772519633802, pedestrian: 0.13398709143742626,
     cyclist: 0.24356754755501703}
   score_transform: none
   nms:
-    enabled: false
+    enabled: true
     metric: {default: iou_bev}
-    threshold: {default: 0.08, car: 0.6804818037121095, pedestrian: 0.8675160032054096,
-      cyclist: 0.8529348583031057}
+    threshold: {default: 0.08, car: 0.7835948381199258, pedestrian: 1.0, cyclist: 1.0}
     scale: {default: 1.0}
     gate_distance: 5.0
 motion:
-  model: {default: ctra, car: cv, pedestrian: ca, cyclist: ca}
+  model: {default: ctra, car: ca, pedestrian: ca, cyclist: ca}
   measure_velocity: false
   bicycle: {wheelbase_ratio: 0.6, rear_ratio: 0.3}
   params:
     default: {}
-    car: {pos_std: 0.019632130641896388, yaw_std: 0.1813602578024295, init_vel_std_unknown: 10.189512705270277,
-      accel_std: 0.3027642202944364, yaw_rate_std: 0.23506091773494905}
+    car: {pos_std: 0.029031597491812212, yaw_std: 0.8761099841454504, init_vel_std_unknown: 9.089365544459655,
+      jerk_std: 2.850359286261702, yaw_rate_std: 4.347157433166822}
     pedestrian: {pos_std: 0.013727792034854042, yaw_std: 0.4846164460563322, init_vel_std_unknown: 10.78530799051414,
       jerk_std: 0.2760332739131755, yaw_rate_std: 6.446603369253767}
     cyclist: {pos_std: 0.019943267009160773, yaw_std: 0.27035028262203414, init_vel_std_unknown: 0.5620860041301803,
@@ -36,13 +36,13 @@ filter:
     q_high: 10.0, scale_min: 0.1, scale_max: 10.0}
   size:
     mode: {default: median, car: median, pedestrian: mean, cyclist: median}
-    window: {default: 3, car: 5, pedestrian: 2, cyclist: 4}
+    window: {default: 3, car: 3, pedestrian: 2, cyclist: 4}
   flip_heading: true
 association:
-  matcher: hungarian
+  matcher: {default: hungarian, car: greedy}
   stage1:
-    metric: {default: a_giou_3d, car: giou_3d, pedestrian: giou_bev, cyclist: a_giou_bev}
-    threshold: {default: 1.0, car: 1.0450209348972763, pedestrian: 1.5346418775686266,
+    metric: {default: a_giou_3d, car: iou_bev, pedestrian: giou_bev, cyclist: a_giou_bev}
+    threshold: {default: 1.0, car: 0.982331639148461, pedestrian: 1.5346418775686266,
       cyclist: 1.0708181544700701}
     gate_distance: 5.0
   stage2:
@@ -52,16 +52,16 @@ association:
     matcher: null
     gate_distance: 3.0
 lifecycle:
-  min_hit: 3
+  min_hit: {default: 3, car: 1}
   warmup: true
-  max_age: {default: 10, car: 16, pedestrian: 42, cyclist: 11}
+  max_age: {default: 10, car: 15, pedestrian: 42, cyclist: 11}
   score_predict:
     mode: multiply
-    decay: {default: 0.5, car: 0.4880981651558058, pedestrian: 0.8197578586007532,
+    decay: {default: 0.5, car: 0.42702417520127506, pedestrian: 0.8197578586007532,
       cyclist: 0.7684350557801858}
-  score_update: parallel
+  score_update: {default: parallel, car: parallel}
   death:
     mode: average
-    threshold: {default: 0.04, car: 0.22922680978304544, pedestrian: 0.5435983626648339,
+    threshold: {default: 0.04, car: 0.2211846206985378, pedestrian: 0.5435983626648339,
       cyclist: 0.33581347537626927}
-  punish_num: 1
+  punish_num: {default: 1, car: 2}

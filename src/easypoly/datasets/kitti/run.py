@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,33 @@ from easypoly.errors import InputError
 
 #: KITTI tracking frame rate (Hz): frame f is at time f / KITTI_FRAME_RATE seconds.
 KITTI_FRAME_RATE = 10.0
+#: result-file score columns: the tracker's score in each frame (online), or each track's mean
+SCORE_MODES = ("frame", "track")
+#: track-level scores are multiples of this, so that any number of copies sums exactly
+TRACK_SCORE_STEP = 2.0**-32
+
+
+def track_level_scores(objects: KittiObjects) -> KittiObjects:
+    """Rows with every score replaced by the mean score of its track (type and id), rounded to
+    a multiple of :data:`TRACK_SCORE_STEP`.
+
+    The KITTI 3D MOT protocol ranks tracks by their mean score anyway; writing that mean makes
+    the ranking explicit, and the rounding makes it exact in binary, so the reference
+    evaluation's repeated re-averaging (see :mod:`easypoly.eval.kitti`) leaves it unchanged:
+    ``n`` copies of ``k * 2**-32`` sum exactly while ``n * |score| < 2**21``.
+    """
+    if not len(objects.frame):
+        return objects
+    mean = _track_mean_scores(objects)
+    return replace(objects, score=np.round(mean / TRACK_SCORE_STEP) * TRACK_SCORE_STEP)
+
+
+def _track_mean_scores(objects: KittiObjects) -> np.ndarray:
+    """(N,) the mean score of each row's track (rows grouped by type and id)."""
+    _, type_code = np.unique(objects.obj_type, return_inverse=True)
+    ids = objects.track_id - objects.track_id.min()
+    _, track = np.unique(type_code * (int(ids.max()) + 1) + ids, return_inverse=True)
+    return (np.bincount(track, weights=objects.score) / np.bincount(track))[track]
 
 
 def tracks_to_objects(
@@ -54,6 +82,23 @@ def tracks_to_objects(
         rotation_y=rotation_y,
         score=np.asarray(boxes.score, dtype=np.float64),
     )
+
+
+def confident_tracks(objects: KittiObjects, min_score: Mapping[str, float]) -> KittiObjects:
+    """The rows of the tracks (type and id) whose mean score is at least ``min_score[type]``
+    (KITTI type names, e.g. ``{"Car": 0.9}``); rows of other types are kept as they are.
+
+    This is the 3D MOT protocol's own score rule applied once, for evaluations that take every
+    box as given (HOTA / CLEAR on 2D boxes): pick the threshold on train, apply it on val.
+    """
+    if not len(objects.frame):
+        return objects
+    mean = _track_mean_scores(objects)
+    keep = np.ones(len(objects.frame), dtype=bool)
+    for kitti_type, threshold in min_score.items():
+        is_type = objects.obj_type == kitti_type
+        keep[is_type] = mean[is_type] >= threshold
+    return objects.take(keep)
 
 
 def track_sequence(
@@ -106,14 +151,20 @@ def load_split_inputs(
     return out
 
 
-def track_split(config, inputs, out_dir: str | os.PathLike[str] | None) -> tuple[dict, TrackRun]:
+def track_split(
+    config, inputs, out_dir: str | os.PathLike[str] | None, scores: str = "frame"
+) -> tuple[dict, TrackRun]:
     """Track every sequence of ``inputs`` (see :func:`load_split_inputs`) with a fresh tracker.
 
-    Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns ({seq: rows}, TrackRun);
-    TrackRun.seconds counts tracking only (no file I/O).
+    ``scores``: ``"frame"`` keeps the tracker's score of each frame (what an online user
+    sees); ``"track"`` gives every row its track's mean (:func:`track_level_scores`; offline,
+    after the sequence). Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns
+    ({seq: rows}, TrackRun); TrackRun.seconds counts tracking only (no file I/O).
     """
     from easypoly.tracker import Tracker
 
+    if scores not in SCORE_MODES:
+        raise ValueError(f"scores must be one of {', '.join(SCORE_MODES)}, got {scores!r}")
     tracker = Tracker(config)
     results, seconds, frames = {}, 0.0, 0
     for seq, n_frames, detections, calib in inputs:
@@ -121,6 +172,8 @@ def track_split(config, inputs, out_dir: str | os.PathLike[str] | None) -> tuple
         results[seq] = track_sequence(tracker, detections, n_frames, calib)
         seconds += time.perf_counter() - t0
         frames += n_frames
+        if scores == "track":
+            results[seq] = track_level_scores(results[seq])
         if out_dir is not None:
             write_results(Path(out_dir) / f"{seq}.txt", results[seq])
     return results, TrackRun([s for s, *_ in inputs], frames, seconds)
