@@ -30,9 +30,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from easypoly.config import config_to_yaml, load_config
+from easypoly.config.schema import for_class
 from easypoly.datasets.kitti import read_labels
 from easypoly.datasets.kitti.run import load_split_inputs, track_split
 from easypoly.eval.kitti import evaluate_class
@@ -147,9 +149,6 @@ def preset_params(cls: str) -> dict:
     noise = motion.params.get(cls)
     threshold2 = assoc.stage2.threshold.get(cls)
 
-    def one(value):
-        return value if not isinstance(value, dict) else value.get(cls, value.get("default"))
-
     params = {
         "model": model,
         "pos_std": noise["pos_std"],
@@ -167,10 +166,10 @@ def preset_params(cls: str) -> dict:
         "max_age": life.max_age.get(cls),
         "decay": life.score_predict.decay.get(cls),
         "death": life.death.threshold.get(cls),
-        "min_hit": one(life.min_hit),
-        "punish_num": one(life.punish_num),
-        "score_update": one(life.score_update),
-        "matcher": one(assoc.matcher),
+        "min_hit": for_class(life.min_hit, cls),
+        "punish_num": for_class(life.punish_num, cls),
+        "score_update": for_class(life.score_update, cls),
+        "matcher": for_class(assoc.matcher, cls),
     }
     if params["stage2"]:
         params["threshold2"] = threshold2
@@ -187,23 +186,37 @@ def tune_class(
     seed,
     out_dir: Path,
     warm: list[dict],
+    min_se: float | None = None,
 ) -> dict:
-    """One Optuna study for class ``cls``; writes ``out_dir/<cls>.json`` and returns it."""
+    """One Optuna study for class ``cls``; writes ``out_dir/<cls>.json`` and returns it.
+
+    ``min_se``: maximise the adoption criterion itself, ``gain - min_se * SE`` over the preset
+    (:func:`gain_and_se`), instead of the train objective; it favours changes that help on
+    every train sequence over ones that win on one."""
     import optuna
 
-    only = [(s, n, d.take(d.obj_type == KITTI_TYPE[cls]), c) for s, n, d, c in inputs]
+    only = class_inputs(inputs, cls)
+    preset = None
+    if min_se is not None:
+        preset, _ = fold_objectives(cls, {"classes": [cls]}, only, labels, seqmap)
     start = time.perf_counter()
 
     def objective(trial):
         overrides = sample(trial, cls)
         try:
-            res = score(overrides, only, labels, seqmap, (cls,))[cls]
+            if preset is None:
+                res = score(overrides, only, labels, seqmap, (cls,))[cls]
+            else:
+                folds, res = fold_objectives(cls, overrides, only, labels, seqmap)
+                gain, se = gain_and_se(folds, preset)
+                trial.set_user_attr("gain", gain)
+                trial.set_user_attr("se", se)
         except Exception as error:  # an invalid combination: record it and prune
             trial.set_user_attr("error", repr(error))
             raise optuna.TrialPruned() from None
         for key in ("sAMOTA", "MOTA", "IDS", "FP", "FN"):
             trial.set_user_attr(key, res[key])
-        return objective_value(res)
+        return objective_value(res) if preset is None else gain - min_se * se
 
     study = optuna.create_study(
         direction="maximize",
@@ -230,25 +243,35 @@ def tune_class(
     return best
 
 
-def jackknife_gain(cls, overrides, inputs, labels, seqmap) -> tuple[float, float]:
-    """Train objective gain of ``overrides`` over the current kitti preset for class ``cls``,
-    and its jackknife standard error over the train sequences (leave one sequence out)."""
-    import numpy as np
+def fold_objectives(cls, overrides, only, labels, seqmap) -> tuple[np.ndarray, dict]:
+    """Objective of ``overrides`` for class ``cls`` on train, then on each leave-one-sequence-out
+    fold: (1 + n_sequences,), and the train figures. ``only``: the class's inputs alone."""
+    results, _ = track_split(tuned_config(overrides), only, None)
+    folds = [seqmap] + [[x for x in seqmap if x != left] for left in seqmap]
+    figures = [evaluate_class(labels, results, f, cls, 0.25, exact_means=True) for f in folds]
+    return np.array([objective_value(f) for f in figures]), figures[0]
 
-    only = [(s, n, d.take(d.obj_type == KITTI_TYPE[cls]), c) for s, n, d, c in inputs]
-    objectives = []
-    for ov in ({"classes": [cls]}, overrides):
-        results, _ = track_split(tuned_config(ov), only, None)
-        folds = [seqmap] + [[x for x in seqmap if x != left] for left in seqmap]
-        res = [
-            objective_value(evaluate_class(labels, results, f, cls, 0.25, exact_means=True))
-            for f in folds
-        ]
-        objectives.append(np.array(res))
-    gain = objectives[1] - objectives[0]
+
+def gain_and_se(candidate: np.ndarray, preset: np.ndarray) -> tuple[float, float]:
+    """Train gain of a candidate over the preset (from :func:`fold_objectives` of each) and its
+    jackknife standard error over the train sequences."""
+    gain = candidate - preset
     loo = gain[1:]
     n = loo.size
     return float(gain[0]), float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum()))
+
+
+def jackknife_gain(cls, overrides, inputs, labels, seqmap) -> tuple[float, float]:
+    """Train objective gain of ``overrides`` over the current kitti preset for class ``cls``,
+    and its jackknife standard error over the train sequences (leave one sequence out)."""
+    only = class_inputs(inputs, cls)
+    preset, _ = fold_objectives(cls, {"classes": [cls]}, only, labels, seqmap)
+    return gain_and_se(fold_objectives(cls, overrides, only, labels, seqmap)[0], preset)
+
+
+def class_inputs(inputs, cls: str):
+    """``inputs`` with the detections of class ``cls`` alone."""
+    return [(s, n, d.take(d.obj_type == KITTI_TYPE[cls]), c) for s, n, d, c in inputs]
 
 
 def merge(classes, inputs, labels, seqmap, out_dir: Path, trials_note: str, min_se: float):
@@ -257,7 +280,8 @@ def merge(classes, inputs, labels, seqmap, out_dir: Path, trials_note: str, min_
 
     A class takes its winner only when the winner's train gain over the current preset exceeds
     ``min_se`` jackknife standard errors (the train split holds few pedestrians and cyclists:
-    smaller gains are noise); other classes keep their preset values (NMS off for them)."""
+    smaller gains are noise); other classes keep their preset values (NMS is on for every
+    class: one whose preset had it off gets threshold 1.0, which suppresses nothing)."""
     best = {c: json.loads((out_dir / f"{c}.json").read_text()) for c in classes}
     base = load_config("kitti").to_dict()
     merged: dict = {"classes": list(classes), **FIXED}
@@ -267,8 +291,9 @@ def merge(classes, inputs, labels, seqmap, out_dir: Path, trials_note: str, min_
         adopted[cls] = {"gain": gain, "se": se, "adopted": gain > min_se * se}
         print(f"{cls}: train gain {gain:.2f} (jackknife SE {se:.2f})", flush=True)
         overrides = best[cls]["overrides"]
-        if not adopted[cls]["adopted"]:
-            overrides = {"preprocess.nms.threshold": {cls: 1.0}}
+        if not adopted[cls]["adopted"]:  # the preset's values; its NMS as it acts now
+            nms = preset_params(cls)["nms"]
+            overrides = {"preprocess.nms.threshold": {cls: nms}}
         for key, value in overrides.items():
             if isinstance(value, dict):
                 if key not in merged:
@@ -307,6 +332,12 @@ def main() -> int:
         "--min-se", type=float, default=2.0, help="adopt a class's winner above this many SE"
     )
     parser.add_argument(
+        "--objective",
+        choices=("train", "adoption"),
+        default="train",
+        help="maximise the train objective, or the adoption criterion gain - min_se * SE",
+    )
+    parser.add_argument(
         "--warm-start", default=None, help="folder of an earlier run: try its <class>.json first"
     )
     args = parser.parse_args()
@@ -338,6 +369,7 @@ def main() -> int:
                 args.seed,
                 out_dir,
                 warm,
+                min_se=args.min_se if args.objective == "adoption" else None,
             )
         return 0
     config = merge(classes, inputs, labels, seqmap, out_dir, f"{args.seqmap}", args.min_se)
