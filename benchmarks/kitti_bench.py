@@ -35,13 +35,17 @@ CLASSES = ("car", "pedestrian", "cyclist")
 HOTA_CLASSES = ("car", "pedestrian")  # the classes TrackEval's Kitti2DBox evaluates
 
 
-def train_thresholds(config, data: Path) -> dict[str, float]:
-    """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
-    inputs = load_split_inputs(
-        data / "detections/pointrcnn", data / "splits/train.seqmap", data / "calib"
-    )
+def load_split(data: Path, seqmap_path: str) -> tuple[list, list, dict]:
+    """(inputs of :func:`load_split_inputs`, [(sequence, frames)], {sequence: labels})."""
+    inputs = load_split_inputs(data / "detections/pointrcnn", data / seqmap_path, data / "calib")
     seqmap = [(s, n) for s, n, _, _ in inputs]
     labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
+    return inputs, seqmap, labels
+
+
+def train_thresholds(config, data: Path) -> dict[str, float]:
+    """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
+    inputs, seqmap, labels = load_split(data, "splits/train.seqmap")
     results, _ = track_split(config, inputs, None, scores="track")
     return {
         CLASS_TO_KITTI_TYPE[c]: evaluate_class(labels, results, seqmap, c, 0.25)["score_threshold"]
@@ -60,15 +64,13 @@ def main() -> int:
 
     data = Path(args.data)
     config = load_config(args.config)
-    inputs = load_split_inputs(data / "detections/pointrcnn", data / args.seqmap, data / "calib")
+    inputs, seqmap, labels = load_split(data, args.seqmap)
     track_split(config, inputs[:1], None)  # warm-up (numba compilation)
     runs = []
     for _ in range(args.repeat):
         results, run = track_split(config, inputs, None)
         runs.append(run)
     best = min(runs, key=lambda r: r.seconds)
-    seqmap = [(s, n) for s, n, _, _ in inputs]
-    labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
     mot, eval_s = {}, 0.0
     for scores in SCORE_MODES:
         # evaluate what a user gets: the result files as written

@@ -268,6 +268,24 @@ def test_projection_reproduces_pointrcnn_2d_boxes():
     assert _angle_diff(observation_angle(det.location, det.rotation_y), det.alpha).max() < 1e-3
 
 
+def _result_rows(frame, track_id, obj_type, score) -> KittiObjects:
+    """Result rows with the given frames, ids, types and scores (boxes irrelevant)."""
+    n = len(score)
+    return KittiObjects(
+        frame=np.asarray(frame),
+        track_id=np.asarray(track_id),
+        obj_type=np.array(obj_type, dtype="<U16"),
+        truncated=np.zeros(n),
+        occluded=np.zeros(n, dtype=np.int64),
+        alpha=np.zeros(n),
+        bbox=np.zeros((n, 4)),
+        dimensions=np.ones((n, 3)),
+        location=np.ones((n, 3)),
+        rotation_y=np.zeros(n),
+        score=np.asarray(score, dtype=float),
+    )
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.lists(
@@ -279,19 +297,8 @@ def test_projection_reproduces_pointrcnn_2d_boxes():
 def test_track_level_scores_exact_track_means(rows):
     from easypoly.datasets.kitti.run import TRACK_SCORE_STEP, track_level_scores
 
-    n = len(rows)
-    objects = KittiObjects(
-        frame=np.arange(n),
-        track_id=np.array([r[0] for r in rows]),
-        obj_type=np.array([r[2] for r in rows], dtype="<U16"),
-        truncated=np.zeros(n),
-        occluded=np.zeros(n, dtype=np.int64),
-        alpha=np.zeros(n),
-        bbox=np.zeros((n, 4)),
-        dimensions=np.ones((n, 3)),
-        location=np.ones((n, 3)),
-        rotation_y=np.zeros(n),
-        score=np.array([r[1] for r in rows]),
+    objects = _result_rows(
+        np.arange(len(rows)), [r[0] for r in rows], [r[2] for r in rows], [r[1] for r in rows]
     )
     out = track_level_scores(objects)
     for key in {(r[2], r[0]) for r in rows}:
@@ -310,19 +317,11 @@ def test_track_level_scores_exact_track_means(rows):
 def test_confident_tracks_keeps_whole_tracks_by_mean_score():
     from easypoly.datasets.kitti.run import confident_tracks
 
-    n = 6
-    objects = KittiObjects(
-        frame=np.array([0, 1, 2, 0, 1, 0]),
-        track_id=np.array([1, 1, 1, 2, 2, 3]),
-        obj_type=np.array(["Car", "Car", "Car", "Car", "Car", "Pedestrian"], dtype="<U16"),
-        truncated=np.zeros(n),
-        occluded=np.zeros(n, dtype=np.int64),
-        alpha=np.zeros(n),
-        bbox=np.zeros((n, 4)),
-        dimensions=np.ones((n, 3)),
-        location=np.ones((n, 3)),
-        rotation_y=np.zeros(n),
-        score=np.array([0.9, 0.1, 0.8, 0.6, 0.5, 0.2]),  # means: 0.6, 0.55, 0.2
+    objects = _result_rows(
+        [0, 1, 2, 0, 1, 0],
+        [1, 1, 1, 2, 2, 3],
+        ["Car", "Car", "Car", "Car", "Car", "Pedestrian"],
+        [0.9, 0.1, 0.8, 0.6, 0.5, 0.2],  # track means: 0.6, 0.55, 0.2
     )
     kept = confident_tracks(objects, {"Car": 0.58})
     np.testing.assert_array_equal(kept.track_id, [1, 1, 1, 3])  # a low frame does not cut a track

@@ -23,6 +23,8 @@ import sys
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the ``track`` and ``eval`` sub-commands."""
+    from easypoly.datasets.kitti.run import SCORE_MODES
+
     sub = parser.add_subparsers(dest="kitti_command", required=True, metavar="SUBCOMMAND")
     track = sub.add_parser("track", help="track KITTI detections", description=__doc__)
     track.add_argument("--detections", required=True, help="folder with Car/ Pedestrian/ Cyclist/")
@@ -40,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     track.add_argument(
         "--scores",
-        choices=("frame", "track"),
+        choices=SCORE_MODES,
         default="frame",
         help="score column: the tracker's score in each frame (default, online), or each "
         "track's mean score, exact in binary (offline; immune to the 3D MOT evaluation's "
