@@ -18,6 +18,12 @@ current preset exceeds ``--min-se`` (2) jackknife standard errors over the train
     /work/venv/bin/python benchmarks/kitti_tune.py --merge \
         --write-preset src/easypoly/config/presets/kitti.yaml
 
+``--jackknife JSON`` only prints that gain and SE for given overrides (how much train can tell
+about a change)::
+
+    /work/venv/bin/python benchmarks/kitti_tune.py --classes pedestrian \
+        --jackknife '{"lifecycle.punish_num": {"pedestrian": 3}}'
+
 DMM stays off (``filter.dmm`` is one setting for every class). NMS is on, with a per-class
 threshold (1.0: no box is suppressed).
 """
@@ -340,11 +346,15 @@ def main() -> int:
     parser.add_argument(
         "--warm-start", default=None, help="folder of an earlier run: try its <class>.json first"
     )
+    parser.add_argument(
+        "--jackknife",
+        default=None,
+        metavar="JSON",
+        help="only print, per class, the train gain and jackknife SE of these dotted overrides "
+        'over the preset, e.g. \'{"lifecycle.punish_num": {"pedestrian": 2}}\'',
+    )
     args = parser.parse_args()
 
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     data = Path(args.data)
     if "val" in Path(args.seqmap).name:
         raise SystemExit("tuning on val is not allowed: use the train split")
@@ -354,7 +364,22 @@ def main() -> int:
     seqmap = [(s, n) for s, n, _, _ in inputs]
     labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
     classes = tuple(c for c in args.classes.split(",") if c)
+    if args.jackknife:
+        try:
+            overrides = json.loads(args.jackknife)
+        except json.JSONDecodeError as exc:
+            raise SystemExit(f"--jackknife: not JSON ({exc})") from None
+        if not isinstance(overrides, dict):
+            raise SystemExit("--jackknife: expected a JSON object of dotted overrides")
+        for cls in classes:
+            gain, se = jackknife_gain(cls, {"classes": [cls], **overrides}, inputs, labels, seqmap)
+            ratio = f", {gain / se:+.1f} SE" if se > 0 else ""
+            print(f"{cls}: train gain {gain:+.2f} (jackknife SE {se:.2f}{ratio})", flush=True)
+        return 0
     if not args.merge:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
         for cls in classes:
             warm = []
             if args.warm_start and (Path(args.warm_start) / f"{cls}.json").is_file():
