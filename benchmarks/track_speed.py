@@ -40,6 +40,7 @@ from easypoly.classes import CLASS_ID, NUSCENES_TRACKING_CLASSES  # noqa: E402
 from easypoly.commands.track import scene_inputs  # noqa: E402
 from easypoly.config import load_config  # noqa: E402
 from easypoly.datasets.nuscenes import load_split, read_detections  # noqa: E402
+from easypoly.datasets.nuscenes.submission import DEFAULT_META  # noqa: E402
 from easypoly.datasets.sim import simulate_world  # noqa: E402
 from easypoly.io_utils import atomic_write_json  # noqa: E402
 from easypoly.pipeline.scene import SceneInput  # noqa: E402
@@ -169,9 +170,7 @@ def main(argv: list[str] | None = None) -> int:
                             f.center.tolist(), f.size.tolist(), f.rotation_quaternion().tolist(),
                             f.velocity.tolist(), f.label.tolist(), f.score.tolist(), strict=True)
                     ]  # fmt: skip
-            meta = {"use_camera": False, "use_lidar": True, "use_radar": False,
-                    "use_map": False, "use_external": False}  # fmt: skip
-            atomic_write_json(det_path, {"meta": meta, "results": results})
+            atomic_write_json(det_path, {"meta": DEFAULT_META, "results": results})
 
         # warm-up: the first frames compile (or load from cache) the numba kernels
         start = time.perf_counter()

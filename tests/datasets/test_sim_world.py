@@ -17,6 +17,7 @@ from shared_data import KITTI
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.cli import main
+from easypoly.datasets.nuscenes.submission import DEFAULT_META
 from easypoly.datasets.nuscenes.tables import TABLE_NAMES as TABLES
 from easypoly.datasets.sim import World, simulate_world
 from easypoly.datasets.sim.detector import DETECTION_NAMES, simulate_detections
@@ -153,14 +154,7 @@ def test_devkit_scores_perfect_tracks_one(small_world: World, tmp_path: Path) ->
             }
         )
     path = tmp_path / "perfect.json"
-    meta = {
-        "use_camera": False,
-        "use_lidar": True,
-        "use_radar": False,
-        "use_map": False,
-        "use_external": False,
-    }
-    path.write_text(json.dumps({"meta": meta, "results": results}))
+    path.write_text(json.dumps({"meta": DEFAULT_META, "results": results}))
     ev = TrackingEval(
         config_factory("tracking_nips_2019"),
         str(path),

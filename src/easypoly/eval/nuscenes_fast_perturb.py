@@ -13,6 +13,7 @@ import numpy as np
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.datasets.nuscenes.annotations import TRACKING_CATEGORIES
+from easypoly.datasets.nuscenes.submission import DEFAULT_META
 from easypoly.io_utils import atomic_write_json
 
 
@@ -156,9 +157,7 @@ def perturbed_submission(
                 boxes.append(_box(token, xyz, ann, f"fp-{serial}", name, rng.uniform(0.01, 0.5)))
                 serial += 1
             results[token] = [] if rng.random() < p.empty_sample else boxes
-    meta = {"use_camera": False, "use_lidar": True, "use_radar": False, "use_map": False,
-            "use_external": False}  # fmt: skip
-    return {"meta": meta, "results": results}
+    return {"meta": dict(DEFAULT_META), "results": results}
 
 
 def write_perturbed_submission(

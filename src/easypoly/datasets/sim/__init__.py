@@ -49,6 +49,7 @@ def simulate_world(
     ``density`` scales the number of agents per scene. Writes ``<out_dir>/<version>/*.json``
     (13 tables and ``splits.json``), ``<out_dir>/maps/*.png`` and ``<out_dir>/detections.json``.
     """
+    from easypoly.datasets.nuscenes.submission import DEFAULT_META
     from easypoly.datasets.sim.detector import simulate_detections
     from easypoly.datasets.sim.profiles import load_profile
     from easypoly.datasets.sim.world import generate_truth
@@ -73,11 +74,7 @@ def simulate_world(
     dets = simulate_detections(truth, profile, int(seed))
     _, sample_tokens = write_dataroot(truth, dataroot, version, split, int(seed))
     meta = {
-        "use_camera": False,
-        "use_lidar": True,
-        "use_radar": False,
-        "use_map": False,
-        "use_external": False,
+        **DEFAULT_META,
         "simulator": {
             "detector": profile.name,
             "seed": int(seed),
