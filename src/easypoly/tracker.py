@@ -779,4 +779,4 @@ class Tracker:
         ints = t["i"][rows]
         center = np.concatenate([x[:, :2], floats[:, _Z]], axis=1)
         boxes = Boxes(center, floats[:, _WLH], yaw, velocity, floats[:, _SCORE], ints[:, _LABEL])
-        return TrackBoxes(boxes, ints[:, _ID])
+        return TrackBoxes(boxes, ints[:, _ID], ints[:, _MISSES] == 0)

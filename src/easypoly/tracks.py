@@ -11,10 +11,13 @@ from easypoly.boxes import Boxes
 
 @dataclass(frozen=True, slots=True, eq=False)
 class TrackBoxes:
-    """N tracked boxes of one frame: ``boxes`` (Boxes, N rows) and ``ids`` (N,) int64 track ids."""
+    """N tracked boxes of one frame: ``boxes`` (Boxes, N rows), ``ids`` (N,) int64 track ids and
+    ``matched`` (N,) bool, True where the box is the update by (or the birth from) a detection
+    of this frame and False where it is a prediction only (default: all True)."""
 
     boxes: Boxes
     ids: np.ndarray
+    matched: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         ids = np.asarray(self.ids)
@@ -23,6 +26,14 @@ class TrackBoxes:
         if ids.size and not np.issubdtype(ids.dtype, np.integer):
             raise ValueError(f"TrackBoxes.ids must be integers, got dtype {ids.dtype}")
         object.__setattr__(self, "ids", ids.astype(np.int64, copy=False))
+        matched = np.ones(ids.shape, dtype=bool) if self.matched is None else self.matched
+        matched = np.asarray(matched)
+        if matched.shape != ids.shape or matched.dtype != np.bool_:
+            raise ValueError(
+                f"TrackBoxes.matched must be a bool array of shape {ids.shape}, got "
+                f"{matched.dtype} {matched.shape}"
+            )
+        object.__setattr__(self, "matched", matched)
 
     @classmethod
     def empty(cls) -> TrackBoxes:
@@ -34,4 +45,4 @@ class TrackBoxes:
 
     def take(self, index: np.ndarray | slice) -> TrackBoxes:
         """Rows selected by an integer index array, boolean mask or slice."""
-        return TrackBoxes(self.boxes.take(index), self.ids[index])
+        return TrackBoxes(self.boxes.take(index), self.ids[index], self.matched[index])

@@ -91,6 +91,6 @@ def assign_global_ids(results: list[SceneResult]) -> dict[str, TrackBoxes]:
         for token, frame in zip(result.sample_tokens, result.tracks, strict=True):
             if token in merged:
                 raise ValueError(f"sample token {token} appears in two scenes")
-            merged[token] = TrackBoxes(frame.boxes, frame.ids + offset)
+            merged[token] = TrackBoxes(frame.boxes, frame.ids + offset, frame.matched)
         offset += result.num_ids
     return merged
