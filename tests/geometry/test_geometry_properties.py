@@ -82,6 +82,15 @@ def test_backends_agree(name, ab):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_hull_of_nearly_collinear_corners(backend):
+    """A box inside a longer one turned by 1e-10 rad: the hull is the longer box (GIoU = IoU =
+    0.8); the numpy hull once took a short edge beside the long one and counted it twice."""
+    a = np.array([0.0, 0.0, 0.0, 1.0, 4.0, 1.0, 0.0])
+    b = np.array([0.0, 0.0, 0.0, 1.0, 5.0, 1.0, 1e-10])
+    assert value("giou_bev", a, b, backend) == pytest.approx(0.8, abs=1e-9)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(METRICS))
 @SETTINGS
 @given(a=box)

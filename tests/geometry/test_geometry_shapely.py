@@ -45,11 +45,13 @@ def _special_pairs():
 
 
 def _oracle(a7, b7):
-    """(inter, hull, union) areas per pair from Shapely."""
+    """(inter, hull, union) areas per pair from Shapely. The intersection is computed on a 1 nm
+    grid: GEOS's floating overlay returns 0 for a box lying inside another along two shared
+    edges that rounding has moved by 1e-16 m (a contact case Hypothesis finds)."""
     ca, cb = g.corners_bev(a7), g.corners_bev(b7)
     inter, hull = [], []
     for pa, pb in zip(ca, cb, strict=True):
-        inter.append(Polygon(pa).intersection(Polygon(pb)).area)
+        inter.append(shapely.intersection(Polygon(pa), Polygon(pb), grid_size=1e-9).area)
         hull.append(MultiPoint(np.vstack([pa, pb])).convex_hull.area)
     inter, hull = np.array(inter), np.array(hull)
     union = a7[:, 3] * a7[:, 4] + b7[:, 3] * b7[:, 4] - inter

@@ -5,7 +5,9 @@ fixed-size arrays. Intersection: the vertices of the intersection of two convex 
 the corners of each inside the other plus the edge-edge crossings; sorted by angle around
 their mean, the shoelace formula gives the area. Hull: a directed corner pair (p, q) is a hull
 edge when every corner lies left of (or on) p->q, on-line corners lie within the segment and
-p, q are the first of any coincident corners.
+p, q are the first of any coincident corners. "On the line" means within ``_LINE_TOL`` of it:
+a corner a hair left of a long hull edge (a box turned by 1e-10 rad) must count as on it, or a
+short edge to it would be taken beside the long one and its area counted twice.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 _TOL = 1e-9  # m^2 (cross products) / m (distances); far below any box size in use
+_LINE_TOL = 1e-6  # m: distance from a hull edge's line within which a corner is on the line
 _CHUNK = 2048  # pairs per vectorised batch
 
 
@@ -85,8 +88,8 @@ def _hull_area(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
     cr = dx[..., None] * ry - dy[..., None] * rx
     dt = dx[..., None] * rx + dy[..., None] * ry
     length = np.sqrt(length2)[..., None]
-    on_line = np.abs(cr) <= _TOL * np.maximum(length, 1.0)
-    within = (dt >= -_TOL * length) & (dt <= length2[..., None] + _TOL * length)
+    on_line = np.abs(cr) <= _LINE_TOL * length
+    within = (dt >= -_LINE_TOL * length) & (dt <= length2[..., None] + _LINE_TOL * length)
     left_ok = np.where(on_line, within, cr > 0.0)  # near-line corners must lie on the edge
     edge = np.all(left_ok, axis=3) & ~same & first[:, :, None] & first[:, None, :]
     contrib = x[:, :, None] * y[:, None, :] - x[:, None, :] * y[:, :, None]
