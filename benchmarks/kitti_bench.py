@@ -23,6 +23,7 @@ from pathlib import Path
 from easypoly.config import load_config
 from easypoly.datasets.kitti import CLASS_TO_KITTI_TYPE, read_labels, read_results
 from easypoly.datasets.kitti.run import (
+    BOX2D_MODES,
     SCORE_MODES,
     confident_tracks,
     load_split_inputs,
@@ -35,18 +36,22 @@ CLASSES = ("car", "pedestrian", "cyclist")
 HOTA_CLASSES = ("car", "pedestrian")  # the classes TrackEval's Kitti2DBox evaluates
 
 
-def load_split(data: Path, seqmap_path: str) -> tuple[list, list, dict]:
+def load_split(data: Path, seqmap_path: str, score: str = "auto") -> tuple[list, list, dict]:
     """(inputs of :func:`load_split_inputs`, [(sequence, frames)], {sequence: labels})."""
-    inputs = load_split_inputs(data / "detections/pointrcnn", data / seqmap_path, data / "calib")
+    inputs = load_split_inputs(
+        data / "detections/pointrcnn", data / seqmap_path, data / "calib", score
+    )
     seqmap = [(s, n) for s, n, _, _ in inputs]
     labels = {s: read_labels(data / "label_02" / f"{s}.txt") for s, _ in seqmap}
     return inputs, seqmap, labels
 
 
-def train_thresholds(config, data: Path) -> dict[str, float]:
+def train_thresholds(
+    config, data: Path, score: str = "auto", box2d: str = "projected"
+) -> dict[str, float]:
     """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
-    inputs, seqmap, labels = load_split(data, "splits/train.seqmap")
-    results, _ = track_split(config, inputs, None, scores="track")
+    inputs, seqmap, labels = load_split(data, "splits/train.seqmap", score)
+    results, _ = track_split(config, inputs, None, scores="track", box2d=box2d)
     return {
         CLASS_TO_KITTI_TYPE[c]: evaluate_class(labels, results, seqmap, c, 0.25)["score_threshold"]
         for c in HOTA_CLASSES
@@ -58,13 +63,25 @@ def main() -> int:
     parser.add_argument("--data", default="../shared/data/kitti", help="KITTI data folder")
     parser.add_argument("--seqmap", default="splits/val.seqmap", help="relative to --data")
     parser.add_argument("--config", default="kitti", help="preset name or YAML")
+    parser.add_argument(
+        "--score-scale",
+        default="auto",
+        choices=("auto", "logit", "probability", "raw"),
+        help="detection scores (as easypoly kitti track; raw for the ab3dmot preset)",
+    )
+    parser.add_argument(
+        "--box2d",
+        default="projected",
+        choices=BOX2D_MODES,
+        help="result 2D boxes (as easypoly kitti track; detection for the ab3dmot preset)",
+    )
     parser.add_argument("--repeat", type=int, default=3, help="timed runs (the best is kept)")
     parser.add_argument("--out", default=None, help="write the figures as JSON here")
     args = parser.parse_args()
 
     data = Path(args.data)
     config = load_config(args.config)
-    inputs, seqmap, labels = load_split(data, args.seqmap)
+    inputs, seqmap, labels = load_split(data, args.seqmap, args.score_scale)
     track_split(config, inputs[:1], None)  # warm-up (numba compilation)
     runs = []
     for _ in range(args.repeat):
@@ -75,7 +92,7 @@ def main() -> int:
     for scores in SCORE_MODES:
         # evaluate what a user gets: the result files as written
         with tempfile.TemporaryDirectory() as tmp:
-            track_split(config, inputs, tmp, scores=scores)
+            track_split(config, inputs, tmp, scores=scores, box2d=args.box2d)
             results = {s: read_results(Path(tmp) / f"{s}.txt") for s, _ in seqmap}
         start = time.perf_counter()
         mot[scores] = {
@@ -85,7 +102,7 @@ def main() -> int:
         eval_s = time.perf_counter() - start
     # HOTA takes every box as given (no score ranking): as written, and on the tracks above
     # the best-MOTA score threshold of the train split (track scores; never picked on val)
-    min_score = train_thresholds(config, data)
+    min_score = train_thresholds(config, data, args.score_scale, args.box2d)
     confident = {s: confident_tracks(r, min_score) for s, r in results.items()}
     hota = {
         "all tracks": {c: evaluate_sequences(labels, results, seqmap, c) for c in HOTA_CLASSES},

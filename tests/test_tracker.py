@@ -109,6 +109,28 @@ def test_unmatched_tracks_are_output_for_punish_num_frames():
     assert counts == [1, 1, 0, 0]
 
 
+def test_coasting_tracks_drop_acceleration_and_turn():
+    """With motion.coast, a turning, accelerating car missed in the last frame is predicted at
+    constant velocity (its CTRA acceleration and yaw rate zeroed); without, it keeps both."""
+    start = [
+        (10.0 * k * 0.5 + 0.5 * k * k, 0.2 * k, 0.1 * k, 10.0 + k, 0.0, "car") for k in range(5)
+    ]
+    for coast in (False, True):
+        tracker = Tracker(load_config("fastpoly", {"motion.coast": coast}))
+        for k, obj in enumerate(start):
+            tracker.step(0.5 * k, frame([obj]))
+        tracker.step(2.5, Boxes.empty())  # predicted with a and w: the first miss
+        before = tracker._t["x"][0].copy()
+        tracker.step(3.0, Boxes.empty())  # the second missed frame: coasting (or not)
+        after = tracker._t["x"][0]
+        a, w = after[3], after[5]
+        if coast:
+            assert a == 0.0 and w == 0.0
+            np.testing.assert_allclose(after[2], before[2])  # speed kept
+        else:
+            assert a == before[3] and w == before[5] and (a != 0.0 or w != 0.0)
+
+
 @pytest.mark.parametrize("warmup", [True, False])
 def test_delayed_birth_with_min_hit(warmup):
     config = load_config("easypoly", {"lifecycle.min_hit": 3, "lifecycle.warmup": warmup})

@@ -47,3 +47,31 @@ def _check(seed, tau):
     got = sorted(zip(ia[k].tolist(), ib[k].tolist(), strict=True))
     want = get_matcher("dto")(dense, tau).matches.tolist()
     assert got == [tuple(p) for p in want]
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 100_000), st.floats(0.0, 2.0))
+def test_assign_pairs_by_class_equals_the_joint_solve(parallel, seed, tau):
+    """Per-class problems (solved in turn, or on threads) give the dense solver's matches on
+    the whole block-diagonal problem."""
+    import easypoly.tracker as tracker
+
+    rng = np.random.default_rng(seed)
+    parts, off_d, off_t = [], 0, 0
+    for g in range(int(rng.integers(1, 4))):  # classes: disjoint rows and columns
+        ia, ib, cost, (d, t) = _pairs_of(seed + g)
+        parts.append((ia + off_d, ib + off_t, cost, np.full(ia.size, g)))
+        off_d, off_t = off_d + d, off_t + t
+    ia, ib, cost, group = (np.concatenate(x) for x in zip(*parts, strict=True))
+    dense = np.full((off_d, off_t), np.inf)
+    dense[ia, ib] = cost
+    saved = tracker.PARALLEL_MIN_ROWS
+    tracker.PARALLEL_MIN_ROWS = 1 if parallel else saved
+    try:
+        k = _assign_pairs(ia, ib, cost, cost <= tau, (off_d, off_t), group)
+    finally:
+        tracker.PARALLEL_MIN_ROWS = saved
+    got = sorted(zip(ia[k].tolist(), ib[k].tolist(), strict=True))
+    want = get_matcher("hungarian")(dense, tau).matches.tolist()
+    assert got == [tuple(p) for p in want]

@@ -23,9 +23,11 @@ Frame stages (``Tracker.stage_seconds`` accumulates their time):
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cache
 
 import numpy as np
 
@@ -43,6 +45,7 @@ from easypoly.geometry.registry import get_metric
 from easypoly.lifecycle import advance
 from easypoly.lifecycle.scores import UPDATE_MODES, predict_scores, update_scores
 from easypoly.motion.base import MotionModel
+from easypoly.preprocess import ScoreFilter
 from easypoly.tracks import TrackBoxes
 
 __all__ = ["STAGES", "Tracker"]
@@ -63,6 +66,23 @@ class _FilterGroup:
     @property
     def state_dim(self) -> int:
         return self.filter.model.state_dim
+
+    @property
+    def coast_index(self) -> np.ndarray:
+        """State indices of the acceleration and turn components (zeroed when coasting)."""
+        kinds = self.filter.model.state_kinds
+        return np.array([i for i, k in enumerate(kinds) if k in ("acc", "turn")], dtype=np.int64)
+
+    @property
+    def filters_box(self) -> bool:
+        """The model filters the box's z, w, l, h (else the size filter's estimate is used)."""
+        return self.filter.model.filters_box
+
+    @property
+    def offset_center(self) -> bool:
+        """The model may keep another reference point than the box centre (it overrides
+        ``center``: the Bicycle's CoG)."""
+        return type(self.filter.model).center is not MotionModel.center
 
 
 @dataclass(frozen=True)
@@ -125,7 +145,12 @@ def _size_filters(config: TrackerConfig) -> tuple[tuple[SizeFilter, ...], np.nda
 
 
 def _assign_pairs(
-    ia: np.ndarray, ib: np.ndarray, cost: np.ndarray, allowed: np.ndarray, shape: tuple[int, int]
+    ia: np.ndarray,
+    ib: np.ndarray,
+    cost: np.ndarray,
+    allowed: np.ndarray,
+    shape: tuple[int, int],
+    group: np.ndarray | None = None,
 ) -> np.ndarray:
     """Indices into the candidate pairs ``(ia, ib, cost)`` (K,) of the optimal assignment over
     the ``allowed`` (K,) ones: maximum cardinality, then minimum total cost (the semantics of
@@ -133,7 +158,10 @@ def _assign_pairs(
 
     A pair whose detection and track have no other allowed pair is a connected piece of its
     own and is always matched; only the rest goes to the solver, with the same finite
-    sentinel for forbidden pairs as the association module.
+    sentinel for forbidden pairs as the association module. ``group`` (K,), e.g. the class of
+    each pair, splits the rest into independent problems (pairs of different groups never
+    share a detection or a track), solved one by one, or on threads when two or more are
+    large enough for that to pay (:data:`PARALLEL_MIN_ROWS`).
     """
     split = _split_kernel if _numba.enabled() else _split_numpy
     lone, work, slot = split(ia, ib, cost, allowed, shape[0], shape[1])
@@ -141,9 +169,39 @@ def _assign_pairs(
         return lone
     from scipy.optimize import linear_sum_assignment
 
-    r, c = linear_sum_assignment(work)
-    chosen = slot[r, c]
-    return np.concatenate([lone, chosen[chosen >= 0]])
+    blocks = [(slice(None), slice(None))]
+    if group is not None:
+        row_group = group[slot.max(axis=1)]  # every row holds at least one allowed pair
+        if row_group.min() != row_group.max():
+            blocks = []
+            for g in np.unique(row_group).tolist():
+                rows = np.flatnonzero(row_group == g)
+                blocks.append((rows[:, None], np.flatnonzero((slot[rows] >= 0).any(axis=0))))
+    problems = [work[r, c] for r, c in blocks]
+    if sum(p.shape[0] >= PARALLEL_MIN_ROWS for p in problems) >= 2:
+        solutions = list(_thread_pool().map(linear_sum_assignment, problems))
+    else:
+        solutions = [linear_sum_assignment(p) for p in problems]
+    chosen = [lone]
+    for (rows, cols), (r, c) in zip(blocks, solutions, strict=True):
+        picked = slot[rows, cols][r, c]
+        chosen.append(picked[picked >= 0])
+    return np.concatenate(chosen)
+
+
+#: Rows of an independent assignment problem (one class's ambiguous pairs of a frame) from
+#: which solving two of them on threads beats solving them in turn: scipy's solver releases
+#: the GIL, but a thread hand-off costs about as much as a 50 x 50 solve (measured on the
+#: 2-core build machine: 4 problems of 20 x 20 take 0.06 ms in turn and 1.4 ms on 2 threads,
+#: of 200 x 200 4.6 and 3.0 ms).
+PARALLEL_MIN_ROWS = 128
+
+
+@cache
+def _thread_pool():
+    from concurrent.futures import ThreadPoolExecutor
+
+    return ThreadPoolExecutor(max_workers=min(8, os.cpu_count() or 1))
 
 
 def _split_numpy(ia, ib, cost, allowed, n_det: int, n_trk: int):
@@ -279,7 +337,8 @@ _Z, _WLH = slice(2, 3), slice(3, 6)  # the size estimate's z and w, l, h
 _SCORE, _MEAN = 6, 7  # life-cycle score and its online average
 _COUNT, _HEAD, _ID, _LABEL, _GROUP = 0, 1, 2, 3, 4  # size buffer fill / head, id, class, group
 _HITS, _MISSES, _AGE, _CONFIRMED = 5, 6, 7, 8  # life-cycle counters, confirmed (0 / 1)
-_N_FLOAT, _N_INT = 8, 9
+_DET = 9  # input index (in its frame) of the detection last matched to the track
+_N_FLOAT, _N_INT = 8, 10
 
 
 class Tracker:
@@ -330,6 +389,8 @@ class Tracker:
             type(g.filter.model).yaw is MotionModel.yaw for g in self._groups
         )
         self._measure_velocity = config.motion.measure_velocity
+        self._coast = config.motion.coast
+        self._hits_tau = config.lifecycle.hits_tau
 
         assoc = config.association
         self._matcher1 = _matchers(assoc.matcher, classes)
@@ -342,6 +403,12 @@ class Tracker:
                 assoc.stage2.metric, assoc.stage2.threshold, assoc.stage2.gate_distance, classes
             )
             self._matcher2 = assoc.stage2.matcher or self._matcher1
+        low = assoc.low_score
+        self._low = self._low_filter = None
+        if low.enabled:
+            self._low = _stage_plan(low.metric, low.threshold, low.gate_distance, classes)
+            self._low_filter = ScoreFilter(low.min_score.resolve(classes))
+            self._matcher_low = _matchers(low.matcher, classes) if low.matcher else self._matcher1
 
         # life-cycle parameters: the per-class ones as tables by class id (looked up by label
         # each frame), the others from any class's LifecycleParams
@@ -390,7 +457,7 @@ class Tracker:
             "P": np.zeros((0, s, s)),
             "size_buf": np.zeros((0, k, 4)),  # size filter ring buffers of z, w, l, h
             "f": np.zeros((0, _N_FLOAT)),  # float columns _Q .. _MEAN
-            "i": np.zeros((0, _N_INT), dtype=np.int64),  # int columns _COUNT .. _CONFIRMED
+            "i": np.zeros((0, _N_INT), dtype=np.int64),  # int columns _COUNT .. _DET
         }
         self._bounds = [0] * (len(self._groups) + 1)  # group g owns rows bounds[g]:bounds[g+1]
         self._next_id = 0
@@ -425,7 +492,7 @@ class Tracker:
                 f"timestamps must increase: {timestamp} after {self._last_time} (frame "
                 f"{self._frame_index})"
             )
-        dets, det7 = self._preprocess(detections)
+        dets, det7, n_high = self._preprocess(detections)
         t1 = clock()
         if dt > 0.0:
             self._predict(dt)
@@ -433,23 +500,32 @@ class Tracker:
         trk7 = self._track_box7()
         trk_label = self._t["i"][:, _LABEL]
         n_det, n_trk = det7.shape[0], trk7.shape[0]
-        pairs1 = self._cost(self._stage1, det7, trk7, dets.label, trk_label)
+        high_label = dets.label[:n_high]
+        pairs1 = self._cost(self._stage1, det7[:n_high], trk7, high_label, trk_label)
         t3 = clock()
-        m_det, m_trk = self._match(pairs1, self._stage1, self._matcher1, dets.label, (n_det, n_trk))
+        m_det, m_trk = self._match(
+            pairs1, self._stage1, self._matcher1, high_label, (n_high, n_trk)
+        )
         t_cost = t3 - t2
         t_match = clock() - t3
-        if self._stage2 is not None and m_det.size < min(n_det, n_trk):
-            t4 = clock()
-            free_d = np.ones(n_det, dtype=bool)
+        later = []  # stage 2: what stage 1 left; low-score stage: the kept low-score detections
+        if self._stage2 is not None and m_det.size < min(n_high, n_trk):
+            free_d = np.ones(n_high, dtype=bool)
             free_d[m_det] = False
+            later.append((self._stage2, self._matcher2, np.flatnonzero(free_d)))
+        if self._low is not None and n_high < n_det:
+            later.append((self._low, self._matcher_low, np.arange(n_high, n_det)))
+        for plan, matcher, ud in later:
+            if m_trk.size == n_trk:
+                break
+            t4 = clock()
             free_t = np.ones(n_trk, dtype=bool)
             free_t[m_trk] = False
-            ud, ut = np.flatnonzero(free_d), np.flatnonzero(free_t)
+            ut = np.flatnonzero(free_t)
             ud_label = dets.label[ud]
-            pairs2 = self._cost(self._stage2, det7[ud], trk7[ut], ud_label, trk_label[ut])
+            pairs = self._cost(plan, det7[ud], trk7[ut], ud_label, trk_label[ut])
             t5 = clock()
-            shape2 = (ud.size, ut.size)
-            d2, k2 = self._match(pairs2, self._stage2, self._matcher2, ud_label, shape2)
+            d2, k2 = self._match(pairs, plan, matcher, ud_label, (ud.size, ut.size))
             m_det = np.concatenate([m_det, ud[d2]])
             m_trk = np.concatenate([m_trk, ut[k2]])
             t_cost += t5 - t4
@@ -457,7 +533,7 @@ class Tracker:
         t6 = clock()
         self._update(dets, det7, m_det, m_trk)
         t7 = clock()
-        show = self._lifecycle(dets, det7, m_det, m_trk)
+        show = self._lifecycle(dets, det7, m_det, m_trk, n_high)
         t8 = clock()
         out = self._output(show)
         t9 = clock()
@@ -474,20 +550,27 @@ class Tracker:
         return out
 
     # ------------------------------------------------------------------ stages
-    def _preprocess(self, boxes: Boxes) -> tuple[Boxes, np.ndarray]:
-        """Known classes, score transform, score filter, NMS; sorted by class id. Returns the
-        boxes and their (D, 7) box7 array."""
+    def _preprocess(self, boxes: Boxes) -> tuple[Boxes, np.ndarray, int]:
+        """Known classes, score transform, score filter, NMS. Returns the boxes, their (D, 7)
+        box7 array and the number H of boxes that passed the score filter: those come first,
+        then (with the low-score stage) the kept boxes below it, each part sorted by class id.
+        NMS runs over both parts together; a low-score box never suppresses a passing one."""
         if self._score_transform == "sigmoid":
             boxes = boxes.replace(score=1.0 / (1.0 + np.exp(-boxes.score)))
-        keep = np.flatnonzero(self._class_enabled[boxes.label] & self._score_filter.mask(boxes))
+        passed = self._score_filter.mask(boxes)
+        wanted = passed if self._low_filter is None else passed | self._low_filter.mask(boxes)
+        keep = np.flatnonzero(self._class_enabled[boxes.label] & wanted)
         if self._nms is not None and keep.size > 1:
             keep = keep[self._nms.keep(boxes.take(keep))]
-        keep = keep[np.argsort(boxes.label[keep], kind="stable")]
+        low = ~passed[keep]
+        keep = keep[np.lexsort((boxes.label[keep], low))]
+        n_high = int(keep.size - low.sum())
+        self._det_source = keep  # input index of each kept detection
         boxes = boxes.take(keep)
         det7 = boxes.box7()
         if not (np.isfinite(det7).all() and np.isfinite(boxes.velocity).all()):
             raise InputError(f"frame {self._frame_index}: a detection has a non-finite value")
-        return boxes, det7
+        return boxes, det7, n_high
 
     def _slices(self):
         """``(group, start, stop)`` of every non-empty group slice of the table."""
@@ -495,26 +578,38 @@ class Tracker:
         return [(g, b[i], b[i + 1]) for i, g in enumerate(self._groups) if b[i + 1] > b[i]]
 
     def _predict(self, dt: float) -> None:
-        """Propagate the motion state of every track by ``dt`` seconds, group by group."""
+        """Propagate the motion state of every track by ``dt`` seconds, group by group; with
+        ``motion.coast``, tracks missed in the last frame first lose their acceleration and
+        turn (yaw rate, slip) states, so that they coast at constant velocity."""
         t = self._t
         x, P, f = t["x"], t["P"], t["f"]
+        missed = t["i"][:, _MISSES] > 0 if self._coast else None
         for group, a, b in self._slices():
             s = group.state_dim
+            if missed is not None and group.coast_index.size:
+                rows = a + np.flatnonzero(missed[a:b])
+                x[rows[:, None], group.coast_index] = 0.0
             x[a:b, :s], P[a:b, :s, :s], f[a:b, _Q] = group.filter.predict(
                 x[a:b, :s], P[a:b, :s, :s], dt, f[a:b, _Q], f[a:b, _LENGTH]
             )
+            if group.filters_box:
+                f[a:b, _SIZE] = group.filter.model.box_size(x[a:b, :s])
 
     def _track_box7(self) -> np.ndarray:
-        """(N, 7) predicted boxes of the tracks: state x, y and yaw, size filter z, w, l, h."""
+        """(N, 7) predicted boxes of the tracks: state centre and yaw, size filter z, w, l, h."""
         t = self._t
         out = np.empty((self.num_tracks, 7))
         out[:, :2] = t["x"][:, :2]
         out[:, 2:6] = t["f"][:, _SIZE]
         if self._yaw_index >= 0:
             out[:, 6] = t["x"][:, self._yaw_index]
-        else:
-            for group, a, b in self._slices():
-                out[a:b, 6] = t["x"][a:b, group.filter.model.yaw_index]
+        for group, a, b in self._slices():
+            model = group.filter.model
+            if self._yaw_index < 0:
+                out[a:b, 6] = t["x"][a:b, model.yaw_index]
+            if group.offset_center:
+                s = group.state_dim
+                out[a:b, :2] = model.center(t["x"][a:b, :s], t["f"][a:b, _LENGTH])
         return out
 
     def _cost(
@@ -579,15 +674,16 @@ class Tracker:
                 return self._match(None, plan, "hungarian", det_label, shape)
             return np.concatenate([d for d, _ in parts]), np.concatenate([k for _, k in parts])
         ia, ib, cost = pairs
-        tau = plan.threshold[det_label[ia]]
-        if matcher == "dto":
-            k = _assign_pairs(ia, ib, cost, np.isfinite(cost), shape)
+        pair_class = det_label[ia]
+        tau = plan.threshold[pair_class]
+        if matcher == "dto":  # per class: the optimal assignment, then the class's threshold
+            k = _assign_pairs(ia, ib, cost, np.isfinite(cost), shape, pair_class)
             k = k[cost[k] <= tau[k]]
             return ia[k], ib[k]
         with np.errstate(invalid="ignore"):
             allowed = np.isfinite(cost) & (cost <= tau)
         if matcher == "hungarian":
-            k = _assign_pairs(ia, ib, cost, allowed, shape)
+            k = _assign_pairs(ia, ib, cost, allowed, shape, pair_class)
             return ia[k], ib[k]
         dense = np.full(shape, np.inf)
         dense[ia[allowed], ib[allowed]] = cost[allowed]
@@ -601,6 +697,7 @@ class Tracker:
         t = self._t
         order = np.argsort(m_trk)
         m_trk, m_det = m_trk[order], m_det[order]
+        t["i"][m_trk, _DET] = self._det_source[m_det]
         cuts = np.searchsorted(m_trk, self._bounds).tolist()
         z_all = self._measurement(det7, dets.velocity, m_det)
         score_all = dets.score[m_det]
@@ -613,8 +710,11 @@ class Tracker:
             s = group.state_dim
             full = s == self._state_dim  # plain row indexing is faster than rows + slices
             xs, Ps = (x[rows], P[rows]) if full else (x[rows, :s], P[rows, :s, :s])
+            z = z_all[c0:c1]
+            if group.filters_box:  # its own measurement, with z, w, l, h
+                z = group.filter.model.measurement(det7[m_det[c0:c1]], dets.velocity[m_det[c0:c1]])
             result, r_scale = group.filter.update(
-                xs, Ps, z_all[c0:c1], score_all[c0:c1], f[rows, _R]
+                xs, Ps, z, score_all[c0:c1], f[rows, _R], length=f[rows, _LENGTH]
             )
             if full:
                 x[rows], P[rows] = result.x, result.P
@@ -632,6 +732,10 @@ class Tracker:
             self._window_of_class[label],
             self._mean_of_class[label],
         )
+        for i, group in enumerate(self._groups):  # models that filter z, w, l, h themselves
+            if group.filters_box and cuts[i + 1] > cuts[i]:
+                rows = m_trk[cuts[i] : cuts[i + 1]]
+                f[rows, _SIZE] = group.filter.model.box_size(x[rows, : group.state_dim])
 
     def _measurement(self, det7: np.ndarray, velocity: np.ndarray, rows: np.ndarray):
         """(K, M) measurements ``[x, y, vx, vy, yaw]`` (or ``[x, y, yaw]``) of detections."""
@@ -639,9 +743,13 @@ class Tracker:
             return np.concatenate([det7[rows, :2], velocity[rows], det7[rows, 6:7]], axis=1)
         return det7[rows][:, [0, 1, 6]]
 
-    def _lifecycle(self, dets: Boxes, det7: np.ndarray, m_det: np.ndarray, m_trk: np.ndarray):
+    def _lifecycle(
+        self, dets: Boxes, det7: np.ndarray, m_det: np.ndarray, m_trk: np.ndarray, n_high: int
+    ):
         """Scores, hits and misses, deaths (:func:`easypoly.lifecycle.advance`, in place on the
-        table's columns) and births; returns the output mask over the table after the births."""
+        table's columns) and births from the unmatched detections among the first ``n_high``
+        (low-score detections never start tracks); returns the output mask over the table
+        after the births."""
         t = self._t
         ints, floats = t["i"], t["f"]
         label = ints[:, _LABEL]
@@ -664,7 +772,8 @@ class Tracker:
         )
         if self._per_class_min_hit:
             ints[:, _CONFIRMED] |= ints[:, _HITS] >= self._min_hit[label]
-        free = np.ones(det7.shape[0], dtype=bool)
+        free = np.zeros(det7.shape[0], dtype=bool)
+        free[:n_high] = True
         free[m_det] = False
         new = np.flatnonzero(free)
         if new.size or dead.any():
@@ -717,6 +826,7 @@ class Tracker:
         ints = self._birth_ints[0][label]
         ints[:, _CONFIRMED] = (min_hit <= 1) | warm
         ints[:, _ID] = np.arange(self._next_id, self._next_id + k)
+        ints[:, _DET] = self._det_source[new]
         self._next_id += k
         return {"x": x, "P": P, "size_buf": buf, "f": floats, "i": ints}
 
@@ -767,6 +877,8 @@ class Tracker:
         yaw = wrap_angle(x[:, self._yaw_index]) if shared else np.empty(rows.size)
         velocity = np.empty((rows.size, 2))
         cuts = np.searchsorted(rows, self._bounds).tolist()
+        floats = t["f"][rows]
+        center = np.concatenate([x[:, :2], floats[:, _Z]], axis=1)
         for i, group in enumerate(self._groups):
             c0, c1 = cuts[i], cuts[i + 1]
             if c1 > c0:
@@ -775,8 +887,12 @@ class Tracker:
                 if not shared:
                     yaw[c0:c1] = model.yaw(xs)
                 velocity[c0:c1] = model.velocity(xs)
-        floats = t["f"][rows]
+                if group.offset_center:
+                    center[c0:c1, :2] = model.center(xs, floats[c0:c1, _LENGTH])
         ints = t["i"][rows]
-        center = np.concatenate([x[:, :2], floats[:, _Z]], axis=1)
-        boxes = Boxes(center, floats[:, _WLH], yaw, velocity, floats[:, _SCORE], ints[:, _LABEL])
-        return TrackBoxes(boxes, ints[:, _ID], ints[:, _MISSES] == 0)
+        score = floats[:, _SCORE]
+        if self._hits_tau > 0.0:
+            score = score * -np.expm1(-ints[:, _HITS] / self._hits_tau)
+        boxes = Boxes(center, floats[:, _WLH], yaw, velocity, score, ints[:, _LABEL])
+        matched = ints[:, _MISSES] == 0
+        return TrackBoxes(boxes, ints[:, _ID], matched, np.where(matched, ints[:, _DET], -1))

@@ -13,11 +13,14 @@ from easypoly.boxes import Boxes
 class TrackBoxes:
     """N tracked boxes of one frame: ``boxes`` (Boxes, N rows), ``ids`` (N,) int64 track ids and
     ``matched`` (N,) bool, True where the box is the update by (or the birth from) a detection
-    of this frame and False where it is a prediction only (default: all True)."""
+    of this frame and False where it is a prediction only (default: all True); ``detection``
+    (N,) int64, the index in this frame's input detections of that detection, -1 for
+    predicted boxes (None: not known)."""
 
     boxes: Boxes
     ids: np.ndarray
     matched: np.ndarray | None = None
+    detection: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         ids = np.asarray(self.ids)
@@ -34,6 +37,14 @@ class TrackBoxes:
                 f"{matched.dtype} {matched.shape}"
             )
         object.__setattr__(self, "matched", matched)
+        if self.detection is not None:
+            detection = np.asarray(self.detection)
+            if detection.shape != ids.shape or not np.issubdtype(detection.dtype, np.integer):
+                raise ValueError(
+                    f"TrackBoxes.detection must be an int array of shape {ids.shape}, got "
+                    f"{detection.dtype} {detection.shape}"
+                )
+            object.__setattr__(self, "detection", detection.astype(np.int64, copy=False))
 
     @classmethod
     def empty(cls) -> TrackBoxes:
@@ -45,4 +56,5 @@ class TrackBoxes:
 
     def take(self, index: np.ndarray | slice) -> TrackBoxes:
         """Rows selected by an integer index array, boolean mask or slice."""
-        return TrackBoxes(self.boxes.take(index), self.ids[index], self.matched[index])
+        detection = None if self.detection is None else self.detection[index]
+        return TrackBoxes(self.boxes.take(index), self.ids[index], self.matched[index], detection)

@@ -1,9 +1,11 @@
 """`easypoly kitti track` / `easypoly kitti eval` end to end on small synthetic sequences."""
 
 import json
+import re
 
 import numpy as np
 import pytest
+from shared_data import KITTI, needs_kitti
 
 from easypoly.cli import main
 from easypoly.datasets.kitti import project_to_image, read_results
@@ -174,3 +176,78 @@ def test_eval_rejects_bad_hota_min_score(tmp_path, capsys, item):
     )  # fmt: skip
     assert rc == 2
     assert "--hota-min-score" in capsys.readouterr().err
+
+
+def _rewrite_scores(src, dst, transform, sequences=None) -> None:
+    """Copy a detection folder (``Type/<seq>.txt`` CSVs; all or the given sequences), the
+    score column mapped through ``transform(scores)`` and written exactly (17 digits)."""
+    for file in sorted(src.glob("*/*.txt")):
+        if sequences is not None and file.stem not in sequences:
+            continue
+        rows = [line.split(",") for line in file.read_text().splitlines() if line.strip()]
+        scores = transform(np.array([float(r[6]) for r in rows])) if rows else []
+        for r, s in zip(rows, scores, strict=True):
+            r[6] = f"{s:.17g}"
+        (dst / file.parent.name).mkdir(parents=True, exist_ok=True)
+        (dst / file.parent.name / file.name).write_text("".join(",".join(r) + "\n" for r in rows))
+
+
+def _track(detections, out, seqmap, calib, *extra) -> int:
+    return main(
+        [
+            "kitti", "track", "--detections", str(detections), "--seqmap", str(seqmap),
+            "--calib", str(calib), "--out", str(out), *extra,
+        ]
+    )  # fmt: skip
+
+
+def test_probability_detector_tracks_like_its_logits(tmp_path, capsys):
+    """The same boxes with probability scores (a PV-RCNN-like export) and with logits
+    (PointRCNN-like, -0.9 to 15.7) give the same result files under ``auto``."""
+    from easypoly.datasets.kitti import sigmoid
+
+    _write_world(tmp_path)
+    rng = np.random.default_rng(3)
+    logits, probs = tmp_path / "logits", tmp_path / "probs"
+    _rewrite_scores(tmp_path / "det", logits, lambda s: rng.uniform(-0.9, 15.7, len(s)))
+    _rewrite_scores(logits, probs, sigmoid)
+    seqmap, calib = tmp_path / "seqmap", tmp_path / "calib"
+    capsys.readouterr()
+    assert _track(logits, tmp_path / "a", seqmap, calib) == 0
+    assert "scores: logits (sigmoid applied; detected), range -0." in capsys.readouterr().out
+    assert _track(probs, tmp_path / "b", seqmap, calib) == 0
+    assert "scores: probabilities (kept; detected), range 0.2942..1;" in capsys.readouterr().out
+    a, b = (tmp_path / "a" / "0000.txt").read_text(), (tmp_path / "b" / "0000.txt").read_text()
+    assert a == b and len(a.splitlines()) > 30
+    # forcing the wrong scale: a warning (logit on probabilities), an error (the reverse)
+    assert _track(probs, tmp_path / "c", seqmap, calib, "--score-scale", "logit") == 0
+    err = capsys.readouterr().err
+    assert f"warning: {probs}: score='sigmoid' on scores that all lie in [0, 1]" in err
+    assert (tmp_path / "c" / "0000.txt").read_text() != a  # squeezed into [0.5, 0.73]
+    rc = _track(logits, tmp_path / "d", seqmap, calib, "--score-scale", "probability")
+    assert rc == 2
+    assert re.search(r"Car/0000.txt: data row 2: score \S+ is outside", capsys.readouterr().err)
+    rc = _track(probs, tmp_path / "e", seqmap, calib, "--score-scale", "probability")
+    assert rc == 0 and (tmp_path / "e" / "0000.txt").read_text() == a
+    assert _track(probs, tmp_path / "f", seqmap, calib, "--score-scale", "raw") == 0
+    assert "scores: raw values (no transform; forced)" in capsys.readouterr().out
+
+
+@pytest.mark.kitti
+@needs_kitti
+def test_pointrcnn_as_probabilities_tracks_identically(tmp_path, capsys):
+    """Real data: PointRCNN's logits converted to probabilities give identical result files."""
+    from easypoly.datasets.kitti import sigmoid
+
+    (tmp_path / "seqmap").write_text("0006 empty 000000 000270\n0012 empty 000000 000078\n")
+    logits, probs = KITTI / "detections" / "pointrcnn", tmp_path / "probs"
+    _rewrite_scores(logits, probs, sigmoid, sequences=("0006", "0012"))
+    calib = KITTI / "calib"
+    capsys.readouterr()
+    assert _track(logits, tmp_path / "a", tmp_path / "seqmap", calib) == 0
+    assert "scores: logits (sigmoid applied; detected)" in capsys.readouterr().out
+    assert _track(probs, tmp_path / "b", tmp_path / "seqmap", calib) == 0
+    assert "scores: probabilities (kept; detected)" in capsys.readouterr().out
+    for seq in ("0006", "0012"):
+        a = (tmp_path / "a" / f"{seq}.txt").read_text()
+        assert a == (tmp_path / "b" / f"{seq}.txt").read_text() and a

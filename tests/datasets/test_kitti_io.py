@@ -1,5 +1,7 @@
 """KITTI readers / writer, calibration, camera <-> ground-plane conversion and projection."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ from shared_data import KITTI, needs_kitti
 from easypoly.boxes import Boxes
 from easypoly.classes import class_id
 from easypoly.datasets.kitti import (
+    DETECTION_TYPE_NAMES,
     KittiObjects,
     camera_corners,
     camera_to_ground,
@@ -25,6 +28,7 @@ from easypoly.datasets.kitti import (
     sigmoid,
     write_results,
 )
+from easypoly.datasets.kitti.files import read_detection_split, wrap_kitti_angle
 from easypoly.errors import InputError
 
 LABELS = """\
@@ -103,6 +107,133 @@ def test_read_detection_dir(tmp_path):
     assert len(read_detection_dir(tmp_path, "0002")) == 0
     with pytest.raises(InputError, match="sub-folders"):
         read_detection_dir(tmp_path / "Car", "0001")
+
+
+def _detection_rows(scores, rotation_y=0.3, alpha=0.55, kitti_type="Pedestrian") -> str:
+    """CSV rows of one type, one per score (frame = row index)."""
+    type_id = {name: i for i, name in DETECTION_TYPE_NAMES.items()}[kitti_type]
+    return "".join(
+        f"{f},{type_id},100.0,150.0,120.0,200.0,{s!r},1.7,0.6,0.8,-5.0,1.6,20.0,"
+        f"{rotation_y!r},{alpha!r}\n"
+        for f, s in enumerate(scores)
+    )
+
+
+def _write_sequences(root, sequences: dict[str, dict[str, list[float]]]) -> None:
+    """``root/<Type>/<seq>.txt`` with the given scores per sequence and type."""
+    for seq, by_type in sequences.items():
+        for kitti_type, scores in by_type.items():
+            (root / kitti_type).mkdir(parents=True, exist_ok=True)
+            rows = _detection_rows(scores, kitti_type=kitti_type)
+            (root / kitti_type / f"{seq}.txt").write_text(rows)
+
+
+def test_score_auto_detects_logits_and_probabilities(tmp_path):
+    logits = [12.2, -0.5, 3.0]
+    probabilities = [float(p) for p in sigmoid(np.array(logits))]
+    _write_sequences(tmp_path / "logit", {"0000": {"Car": logits}})
+    _write_sequences(tmp_path / "prob", {"0000": {"Car": probabilities}})
+    from_logits, scale = read_detection_split(tmp_path / "logit", ["0000"])
+    from_probs, prob_scale = read_detection_split(tmp_path / "prob", ["0000"])
+    np.testing.assert_array_equal(from_logits["0000"].score, probabilities)
+    np.testing.assert_array_equal(from_probs["0000"].score, probabilities)
+    assert (scale.scale, scale.requested, scale.count) == ("logit", "auto", 3)
+    assert (scale.low, scale.high) == (-0.5, 12.2)
+    assert scale.describe() == "logits (sigmoid applied; detected), range -0.5..12.2"
+    assert prob_scale.scale == "probability"
+    assert prob_scale.describe().startswith("probabilities (kept; detected), range 0.3775..")
+    # the single-file and single-sequence readers decide the same way
+    np.testing.assert_array_equal(
+        read_detections(tmp_path / "prob/Car/0000.txt").score, probabilities
+    )
+    np.testing.assert_array_equal(
+        read_detection_dir(tmp_path / "logit", "0000").score, probabilities
+    )
+    assert read_detection_split(tmp_path / "prob", ["0009"])[1].describe().endswith("no detections")
+
+
+def test_score_scale_decided_once_per_run(tmp_path):
+    """A file whose logits all happen to lie in [0, 1] is still read as logits in its run."""
+    _write_sequences(
+        tmp_path,
+        {"0000": {"Car": [5.0, -0.3], "Cyclist": [0.2, 0.9]}, "0001": {"Pedestrian": [0.4, 0.6]}},
+    )
+    out, scale = read_detection_split(tmp_path, ["0000", "0001"])
+    assert scale.scale == "logit" and scale.count == 6
+    np.testing.assert_array_equal(out["0001"].score, sigmoid(np.array([0.4, 0.6])))
+    cyclist = out["0000"].take(out["0000"].obj_type == "Cyclist")
+    np.testing.assert_array_equal(cyclist.score, sigmoid(np.array([0.2, 0.9])))
+    # alone, sequence 0001 looks like probabilities: force the scale the run found
+    np.testing.assert_array_equal(read_detection_dir(tmp_path, "0001").score, [0.4, 0.6])
+    with pytest.warns(UserWarning, match="range 0.4..0.6"):  # (forced on scores in [0, 1])
+        again = read_detection_dir(tmp_path, "0001", score=scale.scale)
+    np.testing.assert_array_equal(again.score, out["0001"].score)
+
+
+def test_forced_score_scales(tmp_path):
+    _write_sequences(tmp_path, {"0000": {"Car": [0.1, 0.8]}, "0001": {"Car": [0.5, 1.5, -2.0]}})
+    with pytest.warns(UserWarning, match=r"all lie in \[0, 1\] \(range 0.1..0.8, 2 boxes\)") as rec:
+        forced, scale = read_detection_split(tmp_path, ["0000"], score="sigmoid")
+    assert str(tmp_path) in str(rec[0].message)
+    np.testing.assert_array_equal(forced["0000"].score, sigmoid(np.array([0.1, 0.8])))
+    assert scale.describe() == "logits (sigmoid applied; forced), range 0.1..0.8"
+    assert read_detection_split(tmp_path, ["0000"], score="probability")[1].scale == "probability"
+    with pytest.raises(
+        InputError, match=r"Car/0001.txt: data row 2: score 1.5 is outside \[0, 1\]"
+    ):
+        read_detection_split(tmp_path, ["0000", "0001"], score="probability")
+    with pytest.raises(InputError, match=r"0001.txt: data row 2: score 1.5"):
+        read_detections(tmp_path / "Car" / "0001.txt", score="probability")
+    raw, raw_scale = read_detection_split(tmp_path, ["0001"], score="raw")
+    np.testing.assert_array_equal(raw["0001"].score, [0.5, 1.5, -2.0])
+    assert raw_scale.describe() == "raw values (no transform; forced), range -2..1.5"
+    logit, logit_scale = read_detection_split(tmp_path, ["0001"], score="logit")
+    assert logit_scale.requested == "sigmoid"
+    np.testing.assert_array_equal(logit["0001"].score, sigmoid(np.array([0.5, 1.5, -2.0])))
+    with pytest.raises(ValueError, match="score must be one of"):
+        read_detections(tmp_path / "Car" / "0001.txt", score="softmax")
+
+
+def test_angles_wrapped_into_minus_pi_pi(tmp_path):
+    path = tmp_path / "0000.txt"
+    path.write_text(
+        _detection_rows([2.0], rotation_y=3.9022, alpha=-4.5402)
+        + _detection_rows([2.0], rotation_y=-np.pi, alpha=np.pi)
+        + _detection_rows([2.0], rotation_y=0.1, alpha=-10.0)
+    )
+    det = read_detections(path)
+    np.testing.assert_allclose(det.rotation_y[:2], [3.9022 - 2 * np.pi, np.pi], atol=1e-12)
+    np.testing.assert_allclose(det.alpha[:2], [-4.5402 + 2 * np.pi, np.pi], atol=1e-12)
+    assert det.rotation_y[2] == 0.1  # in range: unchanged, bit for bit
+    assert det.alpha[2] == -10.0  # KITTI's "no observation angle"
+    labels = tmp_path / "labels.txt"
+    labels.write_text(LABELS + "2 1 Car 0 0 4.0 1 2 3 4 1.5 1.6 4 0 1.6 9 -3.5\n")
+    lab = read_labels(labels)
+    assert (lab.alpha[0], lab.rotation_y[0]) == (-10.0, -1.0)  # DontCare kept as written
+    np.testing.assert_allclose(lab.alpha[3], 4.0 - 2 * np.pi)
+    np.testing.assert_allclose(lab.rotation_y[3], -3.5 + 2 * np.pi)
+
+
+@given(st.floats(-50, 50, allow_nan=False))
+def test_wrap_kitti_angle_interval(a):
+    w = float(wrap_kitti_angle(a))
+    assert -np.pi < w <= np.pi
+    assert _angle_diff(w, a) < 1e-12
+    if -np.pi < a <= np.pi:
+        assert w == a
+
+
+def test_results_writer_angles_read_back_in_range(tmp_path):
+    """The writer's angles (tracker output, [-pi, pi)) read back in (-pi, pi], same headings."""
+    ry = np.array([-np.pi, -3.0, 0.0, 3.1415926, 3.0])
+    n = len(ry)
+    location = np.tile([1.0, 1.6, 10.0], (n, 1))
+    obj = _result_rows(np.arange(n), np.arange(n), ["Car"] * n, np.full(n, 0.5))
+    obj = replace(obj, location=location, rotation_y=ry, alpha=observation_angle(location, ry))
+    back = read_results(write_results(tmp_path / "0000.txt", obj))
+    for got, want in ((back.rotation_y, ry), (back.alpha, obj.alpha)):
+        assert np.all((got > -np.pi) & (got <= np.pi))
+        assert _angle_diff(got, want).max() < 1e-6
 
 
 def test_results_round_trip(tmp_path):

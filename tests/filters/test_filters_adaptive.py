@@ -113,10 +113,10 @@ def test_track_filter_switches():
     np.testing.assert_array_equal(qs2, qs)
     wx, wP = predict(model, x, P, 0.5, length=L)
     np.testing.assert_array_equal(xp, wx)
-    z = model.h(xp) + 0.3
-    (xn, Pn, r), rs2 = plain.update(xp, Pp, z, np.full(3, 0.2), rs)
+    z = model.h(xp, L) + 0.3
+    (xn, Pn, r), rs2 = plain.update(xp, Pp, z, np.full(3, 0.2), rs, length=L)
     np.testing.assert_array_equal(rs2, rs)
-    want = update(model, xp, Pp, z)
+    want = update(model, xp, Pp, z, length=L)
     np.testing.assert_array_equal(xn, want.x)
     np.testing.assert_array_equal(Pn, want.P)
 
@@ -135,10 +135,10 @@ def test_long_run_bounded(model, use_numba):
         x, P, qs = tf.predict(x, P, 0.5, qs, L)
         truth[:, :2] += 0.5 * v
         z = model.measurement(truth, v) + rng.normal(scale=0.2, size=(3, model.meas_dim))
-        (x, P, _), rs = tf.update(x, P, z, rng.uniform(0.1, 1.0, 3), rs)
+        (x, P, _), rs = tf.update(x, P, z, rng.uniform(0.1, 1.0, 3), rs, length=L)
     assert np.all(np.isfinite(x)) and np.linalg.eigvalsh(P).min() > 0
     assert np.all((qs >= 0.1) & (qs <= 10)) and np.all((rs >= 0.1) & (rs <= 10))
-    np.testing.assert_allclose(model.center(x), truth[:, :2], atol=1.5)
+    np.testing.assert_allclose(model.center(x, L), truth[:, :2], atol=1.5)
     np.testing.assert_allclose(model.velocity(x), v, atol=1.5)
 
 
@@ -151,3 +151,18 @@ def test_adaptive_noise_validation():
         AdaptiveNoise(scale_min=5.0, scale_max=1.0)
     with pytest.raises(ValueError):
         AdaptiveNoise(scale_min=0.0)
+
+
+def test_weight_floor_mixes_the_score_with_one():
+    """w = floor + (1 - floor) * score: floor 0 is the paper's weighting, floor 1 none."""
+    model = CV()
+    b, v = _group(model)
+    for floor, score in ((0.0, 0.3), (0.5, 0.3), (1.0, 0.3)):
+        tf = TrackFilter(model, adaptive=None, weight_floor=floor, use_numba=False)
+        x, P, _, rs = tf.init(b, v)
+        z = model.h(x) + 0.7
+        (got, _, _), _ = tf.update(x, P, z, np.full(3, score), rs)
+        want = update(model, x, P, z, weight=np.full(3, floor + (1 - floor) * score)).x
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    with pytest.raises(ValueError, match="weight_floor"):
+        TrackFilter(model, weight_floor=1.5)

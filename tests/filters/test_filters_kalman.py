@@ -23,7 +23,7 @@ def _tracks(model, n=5, seed=0):
 
 
 def _measure(model, x, rng, length=None):
-    z = model.h(x)
+    z = model.h(x, length)
     return z + rng.normal(scale=0.3, size=z.shape)
 
 
@@ -84,15 +84,16 @@ def test_ekf_parity_with_filterpy(model):
         dt = [0.5, 0.2, 1.0][step % 3]
         F, Q = model.F(x, dt, length), model.Q(x, dt, length)
         x, P = predict(model, x, P, dt, length=length)
-        z = _measure(model, x, rng)
-        x, P, _ = update(model, x, P, z)
+        z = _measure(model, x, rng, length)
+        x, P, _ = update(model, x, P, z, length=length)
         for i, ekf in enumerate(ekfs):
             ekf.F, ekf.Q, ekf.dt = F[i], Q[i], dt
             ekf.predict()
+            li = length[i : i + 1]
             ekf.update(
                 z[i],
-                HJacobian=lambda s: model.H(s[None])[0],
-                Hx=lambda s: model.h(s[None])[0],
+                HJacobian=lambda s, li=li: model.H(s[None], li)[0],
+                Hx=lambda s, li=li: model.h(s[None], li)[0],
                 residual=residual,
             )
             ekf.x[4] = wrap_angle(ekf.x[4])
@@ -104,10 +105,11 @@ def test_ekf_parity_with_filterpy(model):
 def test_dmm_weighted_update_formulas(model):
     x, P, b, v, rng = _tracks(model, n=6, seed=2)
     w = np.array([0.0, 0.1, 0.35, 0.7, 0.99, 1.0])
-    z = _measure(model, x, rng)
+    L = b[:, 4]
+    z = _measure(model, x, rng, L)
     R = model.R
-    xn, Pn, r = update(model, x, P, z, weight=w)
-    H = np.broadcast_to(model.H(x), (len(x), model.meas_dim, model.state_dim))
+    xn, Pn, r = update(model, x, P, z, weight=w, length=L)
+    H = np.broadcast_to(model.H(x, L), (len(x), model.meas_dim, model.state_dim))
     for i in range(len(x)):
         Hi = H[i]
         K = P[i] @ Hi.T @ np.linalg.inv(Hi @ P[i] @ Hi.T + R)
@@ -120,7 +122,7 @@ def test_dmm_weighted_update_formulas(model):
     # w = 0 leaves the track untouched; w = 1 is the standard update
     np.testing.assert_allclose(xn[0], x[0], atol=1e-12)
     np.testing.assert_allclose(Pn[0], P[0], atol=1e-12)
-    x1, P1, _ = update(model, x, P, z)
+    x1, P1, _ = update(model, x, P, z, length=L)
     np.testing.assert_allclose(xn[-1], x1[-1], atol=1e-12)
     np.testing.assert_allclose(Pn[-1], P1[-1], atol=1e-12)
 
@@ -153,10 +155,11 @@ def test_noise_forms_are_equivalent():
 def test_inputs_not_modified():
     model = Bicycle()
     x, P, b, v, rng = _tracks(model)
-    z = _measure(model, x, rng)
+    L = b[:, 4]
+    z = _measure(model, x, rng, L)
     copies = [a.copy() for a in (x, P, z)]
-    xp, Pp = predict(model, x, P, 0.5, length=b[:, 4])
-    update(model, xp, Pp, z, weight=np.full(len(x), 0.5), flip_heading=True)
+    xp, Pp = predict(model, x, P, 0.5, length=L)
+    update(model, xp, Pp, z, weight=np.full(len(x), 0.5), flip_heading=True, length=L)
     for a, c in zip((x, P, z), copies, strict=True):
         np.testing.assert_array_equal(a, c)
 
@@ -192,7 +195,8 @@ def test_empty_batches():
     for model in (CV(), CA(), CTRA(), Bicycle()):
         x, P = model.init_state(np.zeros((0, 7)), np.zeros((0, 2)))
         x, P = predict(model, x, P, 0.5, length=np.zeros(0))
-        res = update(model, x, P, np.zeros((0, model.meas_dim)), weight=np.zeros(0))
+        z = np.zeros((0, model.meas_dim))
+        res = update(model, x, P, z, weight=np.zeros(0), length=np.zeros(0))
         assert res.x.shape == (0, model.state_dim) and res.residual.shape == (0, model.meas_dim)
 
 
@@ -227,9 +231,12 @@ def test_covariance_stays_symmetric_psd(name, seed, steps):
     length = b[:, 4]
     for dt, w in steps:
         x, P = predict(model, x, P, dt, q_scale=rng.uniform(0.1, 10, 3), length=length)
-        z = model.h(x) + rng.normal(scale=rng.uniform(0.01, 3.0), size=(3, model.meas_dim))
+        z = model.h(x, length)
+        z = z + rng.normal(scale=rng.uniform(0.01, 3.0), size=(3, model.meas_dim))
         R = model.R * rng.uniform(0.1, 10)
-        x, P, _ = update(model, x, P, z, R=R, weight=np.full(3, w), flip_heading=True)
+        x, P, _ = update(
+            model, x, P, z, R=R, weight=np.full(3, w), flip_heading=True, length=length
+        )
         assert np.all(np.isfinite(x)) and np.all(np.isfinite(P))
         np.testing.assert_array_equal(P, P.transpose(0, 2, 1))
         scale = np.abs(P).max()

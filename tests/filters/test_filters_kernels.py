@@ -17,6 +17,21 @@ MODELS = {
     "cv-novel": CV(measure_velocity=False),
     "ctra-novel": CTRA(measure_velocity=False),
     "bicycle-novel": Bicycle(measure_velocity=False),
+    # Fast-Poly's noise form: fixed diagonal Q per step, R and new-track P
+    "ctra-fixed": CTRA(
+        q_fixed={"pos": 1, "vel": 1, "acc": 1, "yaw": 1, "turn": 1},
+        r_fixed={"pos": 1, "vel": 1, "yaw": 1},
+        p0_fixed={"pos": 4, "vel": 1000, "acc": 4, "yaw": 1, "turn": 0.1},
+    ),
+    "bicycle-fixed": Bicycle(
+        max_slip=None,
+        q_fixed={"pos": 0.8, "vel": 1.6, "acc": 0.8, "yaw": 0.4, "turn": 0.2},
+        r_fixed={"pos": 1, "vel": 2, "yaw": 0.5},
+    ),
+    "cv-fixed": CV(
+        q_fixed={"pos": 0.04, "vel": 0.08, "yaw": 0.02},
+        r_fixed={"pos": 1e-3, "vel": 2e-3, "yaw": 5e-4},
+    ),
 }
 
 
@@ -45,6 +60,7 @@ def _close(a, b):
         {},
         {"adaptive": None, "confidence_weighting": False, "flip_heading": False},
         {"adaptive": AdaptiveNoise(scale_min=None, scale_max=None, r_low=3.0)},
+        {"weight_floor": 0.4},
     ],
 )
 def test_kernel_matches_numpy(name, kw):
@@ -61,12 +77,12 @@ def test_kernel_matches_numpy(name, kw):
         xk, Pk, qk = fk.predict(xk, Pk, dt, qk, L)
         xn, Pn, qn = fn.predict(xn, Pn, dt, qn, L)
         _close((xk, Pk, qk), (xn, Pn, qn))
-        z = model.h(xn) + rng.normal(scale=rng.uniform(0.05, 4.0), size=(n, model.meas_dim))
+        z = model.h(xn, L) + rng.normal(scale=rng.uniform(0.05, 4.0), size=(n, model.meas_dim))
         z[: n // 2, -1] += np.pi  # some flipped headings
         score = rng.uniform(0.0, 1.0, size=n)
         R = None if step % 3 else model.R * rng.uniform(0.2, 5.0, size=(n, 1, 1))
-        (xk, Pk, resk), rk = fk.update(xk, Pk, z, score, rk, R)
-        (xn, Pn, resn), rn = fn.update(xn, Pn, z, score, rn, R)
+        (xk, Pk, resk), rk = fk.update(xk, Pk, z, score, rk, R, L)
+        (xn, Pn, resn), rn = fn.update(xn, Pn, z, score, rn, R, L)
         _close((xk, Pk, resk, rk), (xn, Pn, resn, rn))
         np.testing.assert_array_equal(Pk, Pk.transpose(0, 2, 1))
 
@@ -95,12 +111,15 @@ def test_kernel_empty_and_errors():
         fk = TrackFilter(model, use_numba=True)
         x, P, q, r = fk.init(np.zeros((0, 7)), np.zeros((0, 2)))
         x2, P2, q2 = fk.predict(x, P, 0.5, q, np.zeros(0))
-        (x3, P3, res), r2 = fk.update(x2, P2, np.zeros((0, model.meas_dim)), np.zeros(0), r)
+        z = np.zeros((0, model.meas_dim))
+        (x3, P3, res), r2 = fk.update(x2, P2, z, np.zeros(0), r, length=np.zeros(0))
         assert x3.shape == (0, model.state_dim) and res.shape == (0, model.meas_dim)
     fk = TrackFilter(Bicycle(), use_numba=True)
     x, P, q, r = fk.init(np.ones((1, 7)), np.ones((1, 2)))
     with pytest.raises(ValueError, match="length"):
         fk.predict(x, P, 0.5, q)
+    with pytest.raises(ValueError, match="length"):
+        fk.update(x, P, fk.model.h(x, np.ones(1)), np.ones(1), r)
 
 
 def test_kernel_refuses_wrong_shapes():

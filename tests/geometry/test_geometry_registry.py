@@ -31,9 +31,10 @@ def test_registry_names_and_kinds():
         "a_giou_3d",
         "d_eucl",
         "d_center",
+        "d_center_3d",
     }
     assert set(METRICS) == expected
-    assert {n for n, m in METRICS.items() if m.is_distance} == {"d_eucl", "d_center"}
+    assert {n for n, m in METRICS.items() if m.is_distance} == {"d_eucl", "d_center", "d_center_3d"}
     assert METRICS["iou_bev"].floor == 0.0
     assert METRICS["a_giou_3d"].floor == -1.0
     assert METRICS["d_eucl"].floor == -np.inf
@@ -62,6 +63,8 @@ def test_distance_similarity_gives_cost_equal_to_distance():
     a, b = _boxes(5, 2), _boxes(4, 3)
     np.testing.assert_allclose(1.0 - similarity("d_center", a, b), center_distance(a, b))
     np.testing.assert_allclose(1.0 - similarity("d_eucl", a, b), g.d_eucl(a, b))
+    d3 = np.linalg.norm(a[:, None, :3] - b[None, :, :3], axis=-1)
+    np.testing.assert_allclose(1.0 - similarity("d_center_3d", a, b), d3, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(METRICS))

@@ -49,8 +49,8 @@ def check(model, x, dt, length):
     F = model.F(x[None], dt, L)[0]
     want = fd_jacobian(lambda s: model.f(s[None], dt, L)[0], x, model.yaw_index)
     np.testing.assert_allclose(F, want, rtol=1e-5, atol=1e-5)
-    H = np.broadcast_to(model.H(x[None]), (1, model.meas_dim, model.state_dim))[0]
-    want_h = fd_jacobian(lambda s: model.h(s[None])[0], x, model.yaw_meas_index)
+    H = np.broadcast_to(model.H(x[None], L), (1, model.meas_dim, model.state_dim))[0]
+    want_h = fd_jacobian(lambda s: model.h(s[None], L)[0], x, model.yaw_meas_index)
     np.testing.assert_allclose(H, want_h, rtol=1e-6, atol=1e-6)
 
 
@@ -72,7 +72,7 @@ def test_ctra_jacobians(x, dt):
     ),
     dts,
     st.floats(0.5, 12.0, **finite),
-    st.sampled_from([(0.6, 0.3), (0.8, 0.5), (1.0, 1.0)]),
+    st.sampled_from([(0.6, 0.3), (0.8, 0.5), (1.0, 0.0)]),
 )
 def test_bicycle_jacobians(x, dt, length, ratios):
     check(Bicycle(wheelbase_ratio=ratios[0], rear_ratio=ratios[1]), x, dt, length)

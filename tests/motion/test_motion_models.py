@@ -22,13 +22,13 @@ def boxes(n=4, seed=0):
 
 
 def test_registry():
-    assert set(MOTION_MODELS) == {"cv", "ca", "ctra", "bicycle"}
+    assert set(MOTION_MODELS) == {"cv", "ca", "cv_box", "ctra", "bicycle"}
     assert isinstance(make_model("CTRA", jerk_std=1.0), CTRA)
     assert make_model("bicycle", wheelbase_ratio=0.8, rear_ratio=0.5).rear_ratio == 0.5
     with pytest.raises(InputError, match="unknown motion model"):
         make_model("ukf")
     with pytest.raises(ValueError):
-        Bicycle(rear_ratio=0.0)
+        Bicycle(rear_ratio=1.0)
 
 
 @pytest.mark.parametrize("model", MODELS, ids=IDS)
@@ -52,15 +52,15 @@ def test_shapes_and_dt_forms(model):
     for i in range(n):
         np.testing.assert_allclose(xd[i], model.f(x[i : i + 1], dts[i], L[i : i + 1])[0])
     np.testing.assert_allclose(model.f(x, 0.0, L), x, atol=1e-12)
-    z = model.h(x)
+    z = model.h(x, L)
     assert z.shape == (n, M) and model.R.shape == (M, M)
-    assert np.shape(model.H(x))[-2:] == (M, S)
+    assert np.shape(model.H(x, L))[-2:] == (M, S)
     assert model.measurement(b, v).shape == (n, M)
-    assert model.center(x).shape == (n, 2) and model.yaw(x).shape == (n,)
+    assert model.center(x, L).shape == (n, 2) and model.yaw(x).shape == (n,)
     np.testing.assert_allclose(model.yaw(x), b[:, 6])
-    np.testing.assert_allclose(model.center(x), b[:, :2])
+    np.testing.assert_allclose(model.center(x, L), b[:, :2])
     # the measurement of the initial state reproduces the box (velocity projected for CTRA/bicycle)
-    np.testing.assert_allclose(model.h(x)[:, [0, 1, -1]], b[:, [0, 1, 6]])
+    np.testing.assert_allclose(model.h(x, L)[:, [0, 1, -1]], b[:, [0, 1, 6]])
     e = np.zeros((0, 7))
     x0, P0 = model.init_state(e, np.zeros((0, 2)))
     assert model.f(x0, 0.5, np.zeros(0)).shape == (0, S)
@@ -91,9 +91,9 @@ def test_velocity_is_vx_vy(name, heading):
     np.testing.assert_allclose(model.velocity(x), vel, atol=1e-12)
     np.testing.assert_allclose(model.speed(x), [speed])
     x1 = model.f(x, 2.0, box[:, 4])
-    np.testing.assert_allclose(model.center(x1), box[:, :2] + 2.0 * vel, atol=1e-9)
+    np.testing.assert_allclose(model.center(x1, box[:, 4]), box[:, :2] + 2.0 * vel, atol=1e-9)
     np.testing.assert_allclose(model.velocity(x1), vel, atol=1e-9)
-    np.testing.assert_allclose(model.h(x1)[:, 2:4], vel, atol=1e-9)
+    np.testing.assert_allclose(model.h(x1, box[:, 4])[:, 2:4], vel, atol=1e-9)
 
 
 def test_velocity_extended_with_slip_and_reverse():
@@ -132,7 +132,7 @@ def test_bicycle_matches_ode(ratios, beta, T):
     model = Bicycle(wheelbase_ratio=ratios[0], rear_ratio=ratios[1])
     length = 4.0
     L = ratios[0] * length
-    lr = ratios[1] * L
+    lr = (1.0 - ratios[1]) * L
 
     def ode(t, s):
         px, py, v, a, th, b = s
@@ -146,19 +146,34 @@ def test_bicycle_matches_ode(ratios, beta, T):
 
 
 def test_bicycle_rear_ratio_meaning():
-    """rear_ratio = (rear axle -> CoG) / wheelbase: the textbook yaw rate v cos(b) tan(d) / L."""
+    """Fast-Poly's geometry: CoG l_f = ratio L behind the front axle, l_r = (1 - ratio) L ahead
+    of the rear one; tan(beta) = (l_r / L) tan(delta); the textbook yaw rate v cos(b) tan(d) / L."""
     model = Bicycle(wheelbase_ratio=0.6, rear_ratio=0.3)
     length, v, delta = 4.0, 5.0, 0.25
     L = 0.6 * length
-    beta = np.arctan(0.3 * np.tan(delta))
+    beta = np.arctan(0.7 * np.tan(delta))
     x = np.array([[0, 0, v, 0, 0.0, beta]])
-    np.testing.assert_allclose(model.rear_distance(np.array([length])), [0.3 * L])
+    np.testing.assert_allclose(model.rear_distance(np.array([length])), [0.42 * length])
     np.testing.assert_allclose(model.steering_angle(x), [delta])
     dt = 1e-3
     yaw_rate = model.f(x, dt, np.array([length]))[0, 4] / dt
     np.testing.assert_allclose(yaw_rate, v * np.cos(beta) * np.tan(delta) / L, rtol=1e-9)
     with pytest.raises(ValueError, match="length"):
         model.f(x, 0.5)
+
+
+@pytest.mark.parametrize(("ratios", "ahead"), [((0.6, 0.3), 0.12), ((0.8, 0.5), 0.0)])
+def test_bicycle_state_is_the_centre_of_gravity(ratios, ahead):
+    """The state holds the CoG, (0.5 - ratio) L ahead of the box centre (0.12 l for the paper's
+    0.6 / 0.3, the centre for Fast-Poly's 0.8 / 0.5); boxes go in and out at their centre."""
+    model = Bicycle(wheelbase_ratio=ratios[0], rear_ratio=ratios[1])
+    box = np.array([[10.0, -3.0, 0.5, 1.8, 5.0, 1.6, np.pi / 3]])
+    L = box[:, 4]
+    x, _ = model.init_state(box, np.array([[1.0, 2.0]]))
+    heading = np.array([np.cos(np.pi / 3), np.sin(np.pi / 3)])
+    np.testing.assert_allclose(x[0, :2], box[0, :2] + ahead * 5.0 * heading, atol=1e-12)
+    np.testing.assert_allclose(model.center(x, L), box[:, :2], atol=1e-12)
+    np.testing.assert_allclose(model.h(x, L)[:, :2], box[:, :2], atol=1e-12)
 
 
 def test_bicycle_slip_is_clipped():

@@ -38,6 +38,19 @@ def test_threshold_is_inclusive():
     np.testing.assert_array_equal(ScoreFilter({"car": 0.16}).keep(boxes), [0])
 
 
+def test_fastpoly_rule_drops_a_score_equal_to_the_threshold():
+    """Fast-Poly keeps scores strictly above the threshold: a truck scoring 0 with threshold 0
+    passes the inclusive filter only (the fastpoly preset sets keep_at_threshold: false)."""
+    boxes = _boxes([0.0, 0.01, 0.16], ["truck", "truck", "car"])
+    strict = ScoreFilter({"truck": 0.0, "car": 0.16}, inclusive=False)
+    np.testing.assert_array_equal(strict.keep(boxes), [1])
+    np.testing.assert_array_equal(ScoreFilter({"truck": 0.0, "car": 0.16}).keep(boxes), [0, 1, 2])
+    from easypoly.config import load_config
+
+    fastpoly = load_config("fastpoly").preprocess.score_filter(("car", "truck"))
+    np.testing.assert_array_equal(fastpoly.keep(boxes), [1])
+
+
 def test_empty_boxes():
     assert ScoreFilter({"car": 0.5}).keep(Boxes.empty()).size == 0
     assert len(ScoreFilter({"car": 0.5})(Boxes.empty())) == 0

@@ -1,18 +1,25 @@
 """`easypoly kitti`: track KITTI tracking sequences and evaluate KITTI result files.
 
 ``easypoly kitti track --detections DIR --seqmap FILE --calib DIR --out DIR [--config NAME]``
-reads ``DIR/{Car,Pedestrian,Cyclist}/<seq>.txt`` (PointRCNN CSV; logit scores are mapped
-through the sigmoid), tracks each sequence of the seqmap at 10 Hz in the ground-plane frame
-(camera axes permuted, no ego motion), and writes ``OUT/<seq>.txt`` in the KITTI tracking
-result format with 2D boxes projected through the sequence's P2, plus the resolved
-configuration as ``OUT/config.yaml``.
+reads ``DIR/{Car,Pedestrian,Cyclist}/<seq>.txt`` (PointRCNN CSV; ``--score-scale auto`` keeps
+probability scores and maps logits through the sigmoid, deciding once over all files), tracks
+each sequence of the seqmap at 10 Hz in the ground-plane frame (camera axes permuted, no ego
+motion), and writes ``OUT/<seq>.txt`` in the KITTI tracking result format with 2D boxes
+projected through the sequence's P2, plus the resolved configuration as ``OUT/config.yaml``.
 
 ``--scores track`` writes each track's mean score in all of its rows instead of the score of
-each frame (see :func:`easypoly.datasets.kitti.run.track_level_scores`).
+each frame (see :func:`easypoly.datasets.kitti.run.track_level_scores`); ``--box2d detection``
+writes the 2D box of the detection last matched to each track instead of the projection (as
+AB3DMOT's files do; preset ``ab3dmot``).
 
 ``easypoly kitti eval --labels DIR --results DIR --seqmap FILE [--iou 0.25] [--exact-means]``
 prints the KITTI 3D MOT figures (AB3DMOT protocol) per class and HOTA for car and pedestrian
 (2D boxes).
+
+``easypoly kitti to-nuscenes --labels DIR --detections DIR --seqmap FILE --out DIR`` converts the
+seqmap's sequences into a nuScenes-format dataroot (version ``v1.0-kitti``, split
+``kitti_<seqmap stem>``) plus ``OUT/detections_<level>.json`` for the levels clean, hard and
+model, for ``easypoly track`` / ``eval`` (see :mod:`easypoly.datasets.kitti.nuscenes_export`).
 """
 
 from __future__ import annotations
@@ -22,8 +29,8 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Declare the ``track`` and ``eval`` sub-commands."""
-    from easypoly.datasets.kitti.run import SCORE_MODES
+    """Declare the ``track``, ``eval`` and ``to-nuscenes`` sub-commands."""
+    from easypoly.datasets.kitti.run import BOX2D_MODES, SCORE_MODES
 
     sub = parser.add_subparsers(dest="kitti_command", required=True, metavar="SUBCOMMAND")
     track = sub.add_parser("track", help="track KITTI detections", description=__doc__)
@@ -47,6 +54,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="score column: the tracker's score in each frame (default, online), or each "
         "track's mean score, exact in binary (offline; immune to the 3D MOT evaluation's "
         "re-averaging drift)",
+    )
+    track.add_argument(
+        "--box2d",
+        choices=BOX2D_MODES,
+        default="projected",
+        help="2D boxes: projected from the 3D boxes (default), or the 2D box of the detection "
+        "last matched to each track (AB3DMOT's result files)",
+    )
+    track.add_argument(
+        "--score-scale",
+        choices=("auto", "logit", "probability", "raw"),
+        default="auto",
+        help="detection scores: auto (default) keeps them when all lie in [0, 1] "
+        "(probabilities) and maps them through the sigmoid otherwise (logits, e.g. PointRCNN); "
+        "logit / probability force either; raw keeps them unchecked",
+    )
+    track.add_argument(
+        "--offline",
+        action="store_true",
+        help="offline mode (auto-labelling): post-process each whole scene after tracking "
+        "(RTS smoothing, gap filling, pruning, track rescoring; easypoly.offline); the same as "
+        "--set offline.enabled=true. Not an online result: report its figures separately",
     )
     track.add_argument("--quiet", action="store_true", help="print nothing on success")
 
@@ -77,27 +106,113 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     ev.add_argument("--out-metrics", default=None, help="write all figures as JSON here")
 
+    nus = sub.add_parser(
+        "to-nuscenes",
+        help="KITTI labels + detections -> nuScenes-format dataroot and detection files",
+        description=__doc__,
+    )
+    nus.add_argument("--labels", required=True, help="folder of label_02 <seq>.txt files")
+    nus.add_argument(
+        "--detections",
+        default=None,
+        help="PointRCNN folder with Car/ Pedestrian/ Cyclist/ (needed by levels clean and hard)",
+    )
+    nus.add_argument("--seqmap", required=True, help="seqmap file listing the sequences")
+    nus.add_argument("--out", required=True, help="dataroot folder to write")
+    nus.add_argument(
+        "--rate", type=int, default=2, help="key frames per second: 2 (default, nuScenes) or 10"
+    )
+    nus.add_argument(
+        "--scene-samples",
+        type=int,
+        default=40,
+        help="key frames per scene (default 40); a last chunk under a quarter of it is merged",
+    )
+    nus.add_argument(
+        "--levels",
+        nargs="+",
+        default=None,
+        metavar="LEVEL",
+        help="detection levels to write: clean, hard, model (default: all)",
+    )
+    nus.add_argument("--seed", type=int, default=0, help="seed of hard and model (default 0)")
+    nus.add_argument("--version", default=None, help="table version (default v1.0-kitti)")
+    nus.add_argument("--split", default=None, help="split name (default kitti_<seqmap stem>)")
+    nus.add_argument(
+        "--ego-motion",
+        choices=("labels", "none"),
+        default="labels",
+        help="labels (default): a world frame from ego poses estimated from the labels, so "
+        "parked cars stand still; none: every sample in its own camera frame",
+    )
+    nus.add_argument(
+        "--velocity",
+        choices=("truth", "none"),
+        default="truth",
+        help="truth (default): clean and hard boxes get their object's velocity plus detector-"
+        "like noise (PointRCNN estimates none); none: velocity 0",
+    )
+
 
 def run(args: argparse.Namespace) -> int:
     """Run the chosen sub-command."""
-    return _track(args) if args.kitti_command == "track" else _eval(args)
+    commands = {"track": _track, "eval": _eval, "to-nuscenes": _to_nuscenes}
+    return commands[args.kitti_command](args)
+
+
+def _to_nuscenes(args: argparse.Namespace) -> int:
+    from easypoly.datasets.kitti.nuscenes_export import LEVELS, VERSION, export_benchmark
+
+    summary = export_benchmark(
+        args.labels,
+        args.seqmap,
+        args.out,
+        detections_dir=args.detections,
+        rate=args.rate,
+        scene_samples=args.scene_samples,
+        levels=tuple(args.levels or LEVELS),
+        seed=args.seed,
+        version=args.version or VERSION,
+        split=args.split,
+        ego_motion=args.ego_motion,
+        velocity=args.velocity,
+    )
+    print(f"dataroot {summary.dataroot}, version {summary.version}, split {summary.split}")
+    print(f"{summary.scenes} scenes, {summary.samples} samples at {args.rate} Hz")
+    for name, count in summary.boxes.items():
+        print(
+            f"  {name:<11}{count:7d} boxes, {100 * summary.no_points[name]:5.1f} % without "
+            f"points, {100 * summary.beyond_range[name]:5.1f} % beyond the class range"
+        )
+    for level, (path, count) in summary.detections.items():
+        print(f"  {level:<11}{count:7d} detections -> {path}")
+    return 0
 
 
 def _track(args: argparse.Namespace) -> int:
+    import warnings
     from pathlib import Path
 
     from easypoly.config import load_config, parse_overrides, save_config
     from easypoly.datasets.kitti.run import load_split_inputs, track_split
 
-    config = load_config(args.config, parse_overrides(args.overrides))
-    inputs = load_split_inputs(args.detections, args.seqmap, args.calib)
+    overrides = parse_overrides(args.overrides)
+    if args.offline:
+        overrides["offline.enabled"] = True
+    config = load_config(args.config, overrides)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        inputs = load_split_inputs(args.detections, args.seqmap, args.calib, args.score_scale)
+    for warning in caught:
+        print(f"easypoly kitti track: warning: {warning.message}", file=sys.stderr)
     out = Path(args.out)
-    _, run_info = track_split(config, inputs, out, scores=args.scores)
+    _, run_info = track_split(config, inputs, out, scores=args.scores, box2d=args.box2d)
     save_config(config, out / "config.yaml")
     if not args.quiet:
         print(
             f"tracked {len(run_info.sequences)} sequences, {run_info.frames} frames in "
-            f"{run_info.seconds:.2f} s ({run_info.fps:.0f} frames/s); results in {out}"
+            f"{run_info.seconds:.2f} s ({run_info.fps:.0f} frames/s); scores: "
+            f"{inputs.score_scale.describe()}; results in {out}"
         )
     return 0
 

@@ -38,6 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int, default=None, help="parallel workers (default: number of cores)"
     )
     parser.add_argument("--address", default=None, help="Ray cluster address (--engine ray)")
+    parser.add_argument(
+        "--offline",
+        action="store_true",
+        help="offline mode (auto-labelling): post-process each whole scene after tracking "
+        "(RTS smoothing, gap filling, pruning, track rescoring; easypoly.offline); the same as "
+        "--set offline.enabled=true. Not an online result: report its figures separately",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing on success")
 
 
@@ -68,7 +75,10 @@ def run(args: argparse.Namespace) -> int:
         from easypoly.errors import EasyPolyError
 
         raise EasyPolyError("--address needs --engine ray")
-    config = load_config(args.config, parse_overrides(args.set))
+    overrides = parse_overrides(args.set)
+    if args.offline:
+        overrides["offline.enabled"] = True
+    config = load_config(args.config, overrides)
     start = time.perf_counter()
     split = load_split(args.dataroot, args.version, args.split)
     detections = read_detections(args.detections, split)

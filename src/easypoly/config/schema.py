@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from easypoly.filters import SizeFilter, TrackFilter
     from easypoly.lifecycle import LifecycleParams
     from easypoly.motion import MotionModel
+    from easypoly.offline import OfflineParams
     from easypoly.preprocess import NMS, ScoreFilter
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "FilterConfig",
     "FloatPerClass",
     "LifecycleConfig",
+    "LowScoreConfig",
     "MatcherPerClass",
     "MetricPerClass",
     "MotionConfig",
@@ -54,6 +56,11 @@ __all__ = [
     "NMSConfig",
     "NonNegFloatPerClass",
     "NonNegIntPerClass",
+    "OfflineConfig",
+    "OfflineGapsConfig",
+    "OfflinePruneConfig",
+    "OfflineRescoreConfig",
+    "OfflineSmoothingConfig",
     "ParamsPerClass",
     "PerClass",
     "PositiveFloatPerClass",
@@ -239,8 +246,9 @@ class SizeModePerClass(PerClass[SizeMode]):
     """Per-class size filter mode."""
 
 
-class ParamsPerClass(PerClass[dict[str, float]]):
-    """Per-class keyword arguments."""
+class ParamsPerClass(PerClass[dict[str, float | dict[str, float] | None]]):
+    """Per-class keyword arguments (numbers, ``{kind: variance}`` maps such as ``q_fixed``, or
+    null)."""
 
 
 # ----------------------------------------------------------------------------- pre-processing
@@ -265,6 +273,8 @@ class PreprocessConfig(_Section):
 
     #: detections scoring below this are dropped; any real number (raw logits allowed)
     score_threshold: FloatPerClass = 0.0
+    #: a detection scoring exactly its threshold is kept (Fast-Poly drops it: false)
+    keep_at_threshold: bool = True
     #: transform applied to detection scores before everything else ("sigmoid" for logits)
     score_transform: Literal["none", "sigmoid"] = "none"
     nms: NMSConfig = NMSConfig()
@@ -273,7 +283,7 @@ class PreprocessConfig(_Section):
         """The :class:`easypoly.preprocess.ScoreFilter` for ``classes``."""
         from easypoly.preprocess import ScoreFilter
 
-        return ScoreFilter(self.score_threshold.resolve(classes))
+        return ScoreFilter(self.score_threshold.resolve(classes), inclusive=self.keep_at_threshold)
 
     def nms_filter(self, classes: tuple[str, ...]) -> NMS | None:
         """The :class:`easypoly.preprocess.NMS` for ``classes`` (None when disabled)."""
@@ -293,11 +303,14 @@ class PreprocessConfig(_Section):
 
 
 class BicycleConfig(_Section):
-    """Bicycle model geometry: wheelbase = ratio x box length; rear axle to CoG = rear_ratio x
-    wheelbase (paper 0.6 / 0.3, Fast-Poly 0.8 / 0.5)."""
+    """Bicycle model geometry (:class:`easypoly.motion.Bicycle`): wheelbase = wheelbase_ratio x
+    box length; the CoG lies rear_ratio x wheelbase behind the front axle, (0.5 - rear_ratio) x
+    wheelbase ahead of the box centre (paper 0.6 / 0.3, Fast-Poly 0.8 / 0.5); the slip angle
+    is clipped to +-max_slip rad (None: never, as in Fast-Poly)."""
 
     wheelbase_ratio: PositiveFloat = 0.6
-    rear_ratio: Annotated[float, Field(gt=0.0, le=1.0)] = 0.3
+    rear_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.3
+    max_slip: PositiveFloat | None = 0.5
 
 
 class MotionConfig(_Section):
@@ -306,6 +319,9 @@ class MotionConfig(_Section):
     model: MotionPerClass = "ctra"
     #: the measurement includes the detector's velocity (nuScenes) or not (KITTI)
     measure_velocity: bool = True
+    #: tracks missed in the last frame coast at constant velocity: their acceleration and turn
+    #: states (yaw rate, slip) are set to 0 before they are predicted
+    coast: bool = False
     bicycle: BicycleConfig = BicycleConfig()
     #: extra keyword arguments of the model (noise standard deviations, ...); a class's entry
     #: is merged over the ``default`` entry
@@ -341,6 +357,8 @@ class DMMConfig(_Section):
     enabled: bool = False
     #: update weighted by the detection confidence w: x = x- + w K (z - H x-)
     confidence_weighting: bool = True
+    #: w = weight_floor + (1 - weight_floor) * score (0: the paper's w = score)
+    weight_floor: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     #: adapt R from the residual norm and Q from the speed
     adaptive_noise: bool = True
     r_decrease: PositiveFloat = 0.9
@@ -387,12 +405,15 @@ class FilterConfig(_Section):
         dmm = self.dmm
         adaptive = None
         if dmm.enabled and dmm.adaptive_noise:
-            fields = dmm.model_dump(exclude={"enabled", "confidence_weighting", "adaptive_noise"})
+            fields = dmm.model_dump(
+                exclude={"enabled", "confidence_weighting", "adaptive_noise", "weight_floor"}
+            )
             adaptive = AdaptiveNoise(**fields)
         return TrackFilter(
             model=model,
             confidence_weighting=dmm.enabled and dmm.confidence_weighting,
             adaptive=adaptive,
+            weight_floor=dmm.weight_floor,
             flip_heading=self.flip_heading,
         )
 
@@ -427,6 +448,20 @@ class Stage2Config(_Section):
     gate_distance: PositiveFloat = 3.0
 
 
+class LowScoreConfig(_Section):
+    """A last stage (BYTE-style, beyond the paper): the detections the score filter drops but
+    that score at least ``min_score`` may continue the tracks left unmatched; they never start
+    tracks. Off by default."""
+
+    enabled: bool = False
+    min_score: FloatPerClass = 0.0
+    metric: MetricPerClass = "a_giou_bev"
+    threshold: FloatPerClass = 1.0
+    #: None = the matcher of stage 1
+    matcher: MatcherName | None = None
+    gate_distance: PositiveFloat = 3.0
+
+
 class AssociationConfig(_Section):
     """Matching of detections to tracks, class by class."""
 
@@ -435,6 +470,7 @@ class AssociationConfig(_Section):
     matcher: MatcherOrPerClass = "hungarian"
     stage1: Stage1Config = Stage1Config()
     stage2: Stage2Config = Stage2Config()
+    low_score: LowScoreConfig = LowScoreConfig()
 
     def kwargs(self, name: str) -> dict[str, Any]:
         """Keyword arguments of :func:`easypoly.association.associate` for class ``name``."""
@@ -476,6 +512,9 @@ class LifecycleConfig(_Section):
     min_hit: PositiveIntOrPerClass = 1
     #: in the first ``min_hit`` frames of a scene tracks are confirmed at birth
     warmup: bool = True
+    #: an unconfirmed track dies at its first miss ("first_miss") or by max_age ("max_age",
+    #: AB3DMOT: it stays matchable until then)
+    tentative_death: Literal["first_miss", "max_age"] = "first_miss"
     #: a track dies after this many consecutive missed frames
     max_age: PositiveIntPerClass = 10
     score_predict: ScorePredictConfig = ScorePredictConfig()
@@ -484,6 +523,9 @@ class LifecycleConfig(_Section):
     death: DeathConfig = DeathConfig()
     #: unmatched confirmed tracks are output for at most this many predicted frames
     punish_num: NonNegIntOrPerClass = 1
+    #: beyond the paper: the output score is the track score times 1 - exp(-hits / hits_tau),
+    #: so that the few-hit tracks (most false positives) rank below long ones (0: off)
+    hits_tau: NonNegFloat = 0.0
 
     def params(self, name: str) -> LifecycleParams:
         """The :class:`easypoly.lifecycle.LifecycleParams` of class ``name``."""
@@ -499,6 +541,99 @@ class LifecycleConfig(_Section):
             death_threshold=self.death.threshold.get(name),
             punish_num=for_class(self.punish_num, name),
             warmup=self.warmup,
+            tentative_death=self.tentative_death,
+        )
+
+
+# ----------------------------------------------------------------------------- offline
+
+
+class OfflineSmoothingConfig(_Section):
+    """RTS smoothing of each track (constant velocity on x, y, z and the unwrapped heading;
+    w, l, h become the median over the track's matched boxes)."""
+
+    enabled: bool = True
+    #: sqrt of the white-acceleration spectral density on x, y (m s^-1.5: the velocity's
+    #: standard deviation grows by this over 1 s)
+    accel_noise: PositiveFloatPerClass = 2.0
+    #: standard deviation (m) of the tracker's matched x, y taken as measurements
+    position_std: PositiveFloatPerClass = 0.3
+    #: the same for the heading (rad s^-1.5; rad)
+    yaw_accel_noise: PositiveFloatPerClass = 0.5
+    yaw_std: PositiveFloatPerClass = 0.15
+    #: the same for z (m s^-1.5; m)
+    z_accel_noise: PositiveFloat = 0.1
+    z_std: PositiveFloat = 0.2
+
+
+class OfflineGapsConfig(_Section):
+    """Boxes for the frames a track is absent from between two of its boxes."""
+
+    enabled: bool = True
+    #: longest gap filled (frames)
+    max_gap: PositiveInt = 3
+    #: a filled box scores this x the lower score of the two boxes around its gap
+    score_scale: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+
+
+class OfflinePruneConfig(_Section):
+    """Removal of tracks with fewer than ``min_length`` matched boxes *and* a mean matched-box
+    score below ``min_score``."""
+
+    enabled: bool = True
+    min_length: PositiveInt = 2
+    min_score: float = 0.1
+    #: also drop each track's predicted boxes after its last matched box
+    trim_tail: bool = True
+
+
+class OfflineRescoreConfig(_Section):
+    """One score for every box of a track: ``output`` (default), the mean score of every box
+    the tracker output for it, predicted ones included, before pruning and trimming: the
+    evaluations' ranking of the tracks, which the decayed scores of predicted boxes make a
+    good one, survives the cuts; or from its matched boxes' scores: ``mean``, ``max``,
+    ``length`` (mean x (1 - exp(-n / length_scale)), n matched boxes); or ``none``: keep the
+    per-frame scores (see the README)."""
+
+    mode: Literal["none", "output", "mean", "max", "length"] = "output"
+    #: frames (``length`` mode)
+    length_scale: PositiveFloat = 20.0
+
+
+class OfflineConfig(_Section):
+    """Post-processing of each whole scene after tracking (easypoly.offline), for offline use
+    such as auto-labelling; off by default (the tracker is online)."""
+
+    enabled: bool = False
+    smoothing: OfflineSmoothingConfig = OfflineSmoothingConfig()
+    gaps: OfflineGapsConfig = OfflineGapsConfig()
+    prune: OfflinePruneConfig = OfflinePruneConfig()
+    rescore: OfflineRescoreConfig = OfflineRescoreConfig()
+
+    def params(self, classes: tuple[str, ...]) -> OfflineParams:
+        """The :class:`easypoly.offline.OfflineParams` for ``classes`` (whatever ``enabled``)."""
+        from easypoly.offline import OfflineParams, SmoothingParams
+
+        s = self.smoothing
+        smoothing = None
+        if s.enabled:
+            smoothing = SmoothingParams(
+                accel_noise=s.accel_noise.resolve(classes),
+                position_std=s.position_std.resolve(classes),
+                yaw_accel_noise=s.yaw_accel_noise.resolve(classes),
+                yaw_std=s.yaw_std.resolve(classes),
+                z_accel_noise=s.z_accel_noise,
+                z_std=s.z_std,
+            )
+        return OfflineParams(
+            smoothing=smoothing,
+            max_gap=self.gaps.max_gap if self.gaps.enabled else 0,
+            gap_score_scale=self.gaps.score_scale,
+            prune_min_length=self.prune.min_length if self.prune.enabled else 0,
+            prune_min_score=self.prune.min_score,
+            trim_tail=self.prune.enabled and self.prune.trim_tail,
+            rescore=self.rescore.mode,
+            rescore_length_scale=self.rescore.length_scale,
         )
 
 
@@ -515,6 +650,7 @@ class TrackerConfig(_Section):
     filter: FilterConfig = FilterConfig()
     association: AssociationConfig = AssociationConfig()
     lifecycle: LifecycleConfig = LifecycleConfig()
+    offline: OfflineConfig = OfflineConfig()
 
     @field_validator("classes")
     @classmethod
@@ -555,7 +691,8 @@ def _per_class_fields(model: BaseModel, prefix: str = "") -> Iterator[tuple[str,
 
 
 def _check_model_params(model: str, kwargs: dict[str, Any], class_name: str) -> None:
-    """Keyword arguments must be fields of the motion model's dataclass."""
+    """Keyword arguments must be fields of the motion model's dataclass, with values it accepts
+    (e.g. a ``q_fixed`` variance for every kind of the model's state)."""
     import dataclasses
 
     from easypoly.motion import MOTION_MODELS
@@ -567,3 +704,7 @@ def _check_model_params(model: str, kwargs: dict[str, Any], class_name: str) -> 
             f"motion.params for {class_name!r}: {model} has no parameter(s) {', '.join(unknown)} "
             f"(known: {', '.join(sorted(known))})"
         )
+    try:
+        MOTION_MODELS[model](**kwargs)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"motion.params for {class_name!r}: {error}") from None

@@ -8,8 +8,9 @@ reference; tests check the two agree) and run as plain Python when numba is abse
 but slow: :class:`~easypoly.filters.adaptive.TrackFilter` then uses numpy instead).
 
 Model codes: 0 CV, 1 CA, 2 CTRA, 3 Bicycle. ``var`` (3,) holds the variances of the model's
-noise inputs, zero-padded (see :func:`kernel_spec`); ``adapt`` (7,) is ``[enabled, decrease,
-increase, low, high, scale_min, scale_max]``.
+noise inputs, zero-padded, and ``qdiag`` (S,) a fixed diagonal Q replacing them (empty: not
+used; see :func:`kernel_spec`); ``adapt`` (7,) is ``[enabled, decrease, increase, low, high,
+scale_min, scale_max]``.
 """
 
 from __future__ import annotations
@@ -29,9 +30,11 @@ KERNEL_MODELS = ("cv", "ca", "ctra", "bicycle")
 _TWO_PI = 2.0 * math.pi
 
 
-def kernel_spec(model) -> tuple[int, np.ndarray, float, float]:
-    """``(code, var (3,), rear_distance_per_length, max_slip)`` of a motion model; ``var`` is
-    its :meth:`~easypoly.motion.base.MotionModel.input_variances`, zero-padded."""
+def kernel_spec(model) -> tuple[int, np.ndarray, np.ndarray, float, float, float]:
+    """``(code, var (3,), qdiag (S,) or (0,), rear_distance_per_length, max_slip,
+    cog_offset_per_length)`` of a motion model; ``var`` is its
+    :meth:`~easypoly.motion.base.MotionModel.input_variances`, zero-padded; ``qdiag`` its fixed
+    Q diagonal (empty when Q comes from the inputs); max_slip inf when unclipped."""
     name = model.name
     if name not in KERNEL_MODELS:
         raise ValueError(f"no kernel for motion model {name!r}")
@@ -39,9 +42,12 @@ def kernel_spec(model) -> tuple[int, np.ndarray, float, float]:
     inputs = model.input_variances()
     var = np.zeros(3)
     var[: inputs.size] = inputs
+    qdiag = model.fixed_variances("q")
+    qdiag = np.zeros(0) if qdiag is None else qdiag
     if name == "bicycle":
-        return code, var, model.rear_ratio * model.wheelbase_ratio, model.max_slip
-    return code, var, 0.0, 0.0
+        max_slip = np.inf if model.max_slip is None else model.max_slip
+        return code, var, qdiag, model.rear_per_length, max_slip, model.cog_per_length
+    return code, var, qdiag, 0.0, 0.0, 0.0
 
 
 def adapt_array(
@@ -74,7 +80,7 @@ def _wrap(angle):
 
 @njit(boundscheck=False)
 def predict_kernel(
-    kind, var, lr_per_length, max_slip, x, P, dt, q_scale, length, adapt, xo, Po, qo
+    kind, var, qdiag, lr_per_length, max_slip, x, P, dt, q_scale, length, adapt, xo, Po, qo
 ):
     """Predict N tracks in place into ``xo`` (N, S), ``Po`` (N, S, S), ``qo`` (N,) q scales."""
     n, S = x.shape
@@ -82,6 +88,7 @@ def predict_kernel(
     G = np.zeros((S, 3))
     FP = np.zeros((S, S))
     yaw = 6 if kind == 1 else 4
+    fixed_q = qdiag.shape[0] > 0
     for i in range(n):
         T = dt[i]
         # adaptive process noise from the speed of the state before prediction
@@ -213,7 +220,7 @@ def predict_kernel(
                 for r in range(S):
                     F[r, 5] = 0.0
         xo[i, yaw] = _wrap(xo[i, yaw])
-        # P' = F P F^T + qs G diag(var) G^T, symmetrised
+        # P' = F P F^T + qs Q, Q = G diag(var) G^T or diag(qdiag); symmetrised
         for r in range(S):
             for c in range(S):
                 acc = 0.0
@@ -226,8 +233,12 @@ def predict_kernel(
                 for m in range(S):
                     acc += FP[r, m] * F[c, m]
                 q = 0.0
-                for m in range(3):
-                    q += G[r, m] * var[m] * G[c, m]
+                if fixed_q:
+                    if r == c:
+                        q = qdiag[r]
+                else:
+                    for m in range(3):
+                        q += G[r, m] * var[m] * G[c, m]
                 Po[i, r, c] = acc + qs * q
         for r in range(S):
             for c in range(r):
@@ -235,10 +246,13 @@ def predict_kernel(
 
 
 @njit(boundscheck=False)
-def update_kernel(kind, meas_vel, x, P, z, R, weight, r_scale, flip, adapt, xo, Po, ro, rso):
+def update_kernel(
+    kind, meas_vel, cog, x, P, z, R, weight, r_scale, flip, adapt, length, xo, Po, ro, rso
+):
     """Update N tracks into ``xo``, ``Po``, residuals ``ro`` (N, M) and r scales ``rso`` (N,).
 
-    ``R`` is (1, M, M) (shared) or (N, M, M); ``weight`` (N,) detection confidences.
+    ``R`` is (1, M, M) (shared) or (N, M, M); ``weight`` (N,) detection confidences; ``cog``
+    the Bicycle's CoG offset per metre of ``length`` (N,) (0: the state is the box centre).
     """
     n, S = x.shape
     M = z.shape[1]
@@ -285,6 +299,14 @@ def update_kernel(kind, meas_vel, x, P, z, R, weight, r_scale, flip, adapt, xo, 
                 if kind == 3:
                     H[2, 5] = -v * sc
                     H[3, 5] = v * cc
+        if cog != 0.0:  # the box centre lies cog * length behind the CoG
+            d = cog * length[i]
+            cy = math.cos(x[i, 4])
+            sy = math.sin(x[i, 4])
+            hx[0] -= d * cy
+            hx[1] -= d * sy
+            H[0, 4] = d * sy
+            H[1, 4] = -d * cy
         # residual, heading wrapped (and flip-corrected)
         for r in range(M):
             ro[i, r] = z[i, r] - hx[r]

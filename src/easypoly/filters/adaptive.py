@@ -77,7 +77,8 @@ class AdaptiveNoise:
 class TrackFilter:
     """The filter of one class group: a motion model plus the DMM switches.
 
-    ``confidence_weighting``: weight the update by the detection score (paper eq. XK/PK);
+    ``confidence_weighting``: weight the update by the detection score (paper eq. XK/PK),
+    ``w = weight_floor + (1 - weight_floor) * score`` (``weight_floor`` 0: the paper's w = score);
     ``adaptive``: adaptive R/Q (None = fixed noise, scales passed through unchanged);
     ``flip_heading``: correct measured headings that are off by more than pi/2 by pi;
     ``use_numba``: run the fused kernels of :mod:`easypoly.filters._kernels` (one call per
@@ -89,25 +90,32 @@ class TrackFilter:
     model: MotionModel
     confidence_weighting: bool = True
     adaptive: AdaptiveNoise | None = field(default_factory=AdaptiveNoise)
+    weight_floor: float = 0.0
     flip_heading: bool = True
     use_numba: bool | None = None
     _spec: tuple | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.weight_floor <= 1.0:
+            raise ValueError(
+                f"TrackFilter.weight_floor must lie in [0, 1], got {self.weight_floor}"
+            )
         if self.model.name not in _kernels.KERNEL_MODELS:
             if self.use_numba:
                 raise ValueError(f"no numba kernel for motion model {self.model.name!r}")
             object.__setattr__(self, "_spec", None)
             return
-        kind, var, lr, max_slip = _kernels.kernel_spec(self.model)
+        kind, var, qdiag, lr, max_slip, cog = _kernels.kernel_spec(self.model)
         an = self.adaptive if self.adaptive is not None else AdaptiveNoise()
         on = self.adaptive is not None
         lim = (an.scale_min, an.scale_max)
         spec = (
             kind,
             var,
+            qdiag,
             lr,
             max_slip,
+            cog,
             _kernels.adapt_array(on, an.q_decrease, an.q_increase, an.q_low, an.q_high, *lim),
             _kernels.adapt_array(on, an.r_decrease, an.r_increase, an.r_low, an.r_high, *lim),
             self.model.R[None],
@@ -151,25 +159,32 @@ class TrackFilter:
         score: np.ndarray,
         r_scale: np.ndarray,
         R: np.ndarray | None = None,
+        length: np.ndarray | None = None,
     ) -> tuple[UpdateResult, np.ndarray]:
         """Update with measurements z (N, M) of confidence ``score`` (N,); returns
-        ``(UpdateResult(x, P, residual), r_scale)``. ``R`` defaults to ``model.R``. Scores are
-        clipped to [0, 1] for the DMM weight, so raw detector logits cannot over-correct."""
+        ``(UpdateResult(x, P, residual), r_scale)``. ``R`` defaults to ``model.R``; ``length``
+        (N,) box lengths (Bicycle). Scores are clipped to [0, 1] for the DMM weight, so raw
+        detector logits cannot over-correct."""
         score = np.clip(np.asarray(score, dtype=np.float64), 0.0, 1.0)
         if self._kernels_on():
-            return self._update_kernel(x, P, z, score, r_scale, R)
+            return self._update_kernel(x, P, z, score, r_scale, R, length)
         x = np.asarray(x, dtype=np.float64)
-        r, H = innovation(self.model, x, z, self.flip_heading)
+        r, H = innovation(self.model, x, z, self.flip_heading, length)
         if self.adaptive is not None:
             r_scale = self.adaptive.adapt_r(r_scale, r)
         R = self.model.R if R is None else np.asarray(R, dtype=np.float64)
         R = R * np.asarray(r_scale, dtype=np.float64)[:, None, None]
-        weight = np.asarray(score, dtype=np.float64) if self.confidence_weighting else None
-        xn, Pn = gain_update(self.model, x, P, r, H, R, weight)
+        xn, Pn = gain_update(self.model, x, P, r, H, R, self._weight(score))
         return UpdateResult(xn, Pn, r), r_scale
 
+    def _weight(self, score: np.ndarray) -> np.ndarray | None:
+        """(N,) DMM update weights from scores in [0, 1] (None: unweighted)."""
+        if not self.confidence_weighting:
+            return None
+        return self.weight_floor + (1.0 - self.weight_floor) * score
+
     def _predict_kernel(self, x, P, dt, q_scale, length):
-        kind, var, lr, max_slip, adapt_q, _, _ = self._spec
+        kind, var, qdiag, lr, max_slip, _, adapt_q, _, _ = self._spec
         S = self.model.state_dim
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.shape[0]
@@ -184,12 +199,12 @@ class TrackFilter:
             length = _EMPTY
         xo, Po, qo = np.empty_like(x), np.empty_like(P), np.empty(n)
         _kernels.predict_kernel(
-            kind, var, lr, max_slip, x, P, as_dt(dt, n), q_scale, length, adapt_q, xo, Po, qo
+            kind, var, qdiag, lr, max_slip, x, P, as_dt(dt, n), q_scale, length, adapt_q, xo, Po, qo
         )
         return xo, Po, qo
 
-    def _update_kernel(self, x, P, z, score, r_scale, R):
-        kind, _, _, _, _, adapt_r, R0 = self._spec
+    def _update_kernel(self, x, P, z, score, r_scale, R, length):
+        kind, _, _, _, _, cog, _, adapt_r, R0 = self._spec
         S, M = self.model.state_dim, self.model.meas_dim
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.shape[0]
@@ -201,8 +216,8 @@ class TrackFilter:
         else:
             R = np.asarray(R, dtype=np.float64)
             R = np.ascontiguousarray(R[None] if R.ndim == 2 else R)
-        w = np.ascontiguousarray(score, dtype=np.float64) if self.confidence_weighting else None
-        w = np.ones(n) if w is None else w
+        w = self._weight(score)
+        w = np.ones(n) if w is None else np.ascontiguousarray(w)
         _check_shapes(
             self.model.name,
             x=(x, (n, S)),
@@ -213,9 +228,16 @@ class TrackFilter:
             R=(R, (R.shape[0] if R.shape[0] in (1, n) else n, M, M)),
         )
         xo, Po, ro, rso = np.empty_like(x), np.empty_like(P), np.empty((n, M)), np.empty(n)
+        if cog != 0.0:
+            if length is None:
+                raise ValueError("the Bicycle model needs the box length (length=...)")
+            length = as_dt(length, n)
+        else:
+            length = _EMPTY
         _kernels.update_kernel(
             kind,
             self.model.measure_velocity,
+            cog,
             x,
             P,
             z,
@@ -224,6 +246,7 @@ class TrackFilter:
             r_scale,
             self.flip_heading,
             adapt_r,
+            length,
             xo,
             Po,
             ro,

@@ -56,15 +56,19 @@ def predict(
 
 
 def innovation(
-    model: MotionModel, x: np.ndarray, z: np.ndarray, flip_heading: bool = False
+    model: MotionModel,
+    x: np.ndarray,
+    z: np.ndarray,
+    flip_heading: bool = False,
+    length: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual ``r = z - h(x)`` (N, M) with the heading component wrapped to [-pi, pi), and the
-    measurement Jacobian H ((M, S) or (N, M, S)).
+    measurement Jacobian H ((M, S) or (N, M, S)); ``length`` (N,) box lengths (Bicycle).
 
     With ``flip_heading``, a measured heading more than pi/2 away from the predicted one is
     taken as the detector's front/back confusion and turned by pi before the update.
     """
-    hx, H = model.h_and_H(np.asarray(x, dtype=np.float64))
+    hx, H = model.h_and_H(np.asarray(x, dtype=np.float64), length)
     r = np.asarray(z, dtype=np.float64) - hx
     j = model.yaw_meas_index
     ry = (r[:, j] + np.pi) % (2.0 * np.pi) - np.pi
@@ -109,18 +113,20 @@ def update(
     *,
     r_scale: np.ndarray | None = None,
     flip_heading: bool = False,
+    length: np.ndarray | None = None,
 ) -> UpdateResult:
     """Update N tracks with their matched measurements z (N, M).
 
     ``R``: (M, M) or (N, M, M), default ``model.R``; ``r_scale`` (N,) multiplies it per track
     (adaptive measurement noise); ``weight`` (N,) detection confidences for the DMM update
-    (None = standard update). Returns :class:`UpdateResult` with the residual before the
-    update (heading wrapped and, with ``flip_heading``, flip-corrected).
+    (None = standard update); ``length`` (N,) box lengths (Bicycle). Returns
+    :class:`UpdateResult` with the residual before the update (heading wrapped and, with
+    ``flip_heading``, flip-corrected).
     """
     x = np.asarray(x, dtype=np.float64)
     R = model.R if R is None else np.asarray(R, dtype=np.float64)
     if r_scale is not None:
         R = R * np.asarray(r_scale, dtype=np.float64)[:, None, None]
-    r, H = innovation(model, x, z, flip_heading)
+    r, H = innovation(model, x, z, flip_heading, length)
     xn, Pn = gain_update(model, x, P, r, H, R, weight)
     return UpdateResult(xn, Pn, r)

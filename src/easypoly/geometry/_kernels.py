@@ -21,6 +21,7 @@ from easypoly._numba import njit
 # Metric codes (registry.Metric.code), plus two raw-area outputs used by bev_overlap.
 IOU_BEV, IOU_3D, GIOU_BEV, GIOU_3D, A_IOU_BEV, A_GIOU_BEV, A_GIOU_3D, D_EUCL, D_CENTER = range(9)
 INTER_AREA, HULL_AREA = 9, 10
+D_CENTER_3D = 11
 
 _TINY = 1e-12
 # Rows of the (WORK_ROWS, 2) scratch array: corners of a and b, clip buffers, hull buffers.
@@ -109,6 +110,10 @@ def values_into(code, a, b, ia, ib, n, out, work) -> None:
         dy = b[j, 1] - a[i, 1]
         if code == D_CENTER:
             out[k] = math.hypot(dx, dy)
+            continue
+        if code == D_CENTER_3D:
+            dz = b[j, 2] - a[i, 2]
+            out[k] = math.sqrt(dx * dx + dy * dy + dz * dz)
             continue
         if code == D_EUCL:
             acc = 0.0

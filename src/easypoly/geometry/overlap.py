@@ -13,7 +13,7 @@ C: smallest enclosing shape):
   axis-aligned rectangle), as in Fast-Poly; 3D multiplies in the height overlap / span.
 * ``d_eucl`` (Poly-MOT): ``||(x, y, z, w, l, h)_a - (x, y, z, w, l, h)_b|| * (2 - cos dyaw)``;
   the yaw factor in [1, 3] punishes heading differences (so it is *not* invariant to yaw + pi).
-* ``d_center``: BEV centre distance.
+* ``d_center``: BEV centre distance; ``d_center_3d``: 3D centre distance (AB3DMOT's dist_3d).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ __all__ = [
     "pairs_a_giou_3d",
     "pairs_d_eucl",
     "pairs_d_center",
+    "pairs_d_center_3d",
 ]
 
 _TINY = 1e-12
@@ -194,3 +195,9 @@ def pairs_d_eucl(a7, b7, ia, ib) -> np.ndarray:
 def pairs_d_center(a7, b7, ia, ib) -> np.ndarray:
     """BEV centre distance of the pairs (m)."""
     return np.hypot(a7[ia, 0] - b7[ib, 0], a7[ia, 1] - b7[ib, 1])
+
+
+def pairs_d_center_3d(a7, b7, ia, ib) -> np.ndarray:
+    """3D centre distance of the pairs (m)."""
+    diff = a7[ia, :3] - b7[ib, :3]
+    return np.sqrt(np.sum(diff * diff, axis=1))

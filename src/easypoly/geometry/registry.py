@@ -90,6 +90,7 @@ for _name, _fn, _kind, _floor, _code in (
     ("a_giou_3d", overlap.pairs_a_giou_3d, "overlap", -1.0, _kernels.A_GIOU_3D),
     ("d_eucl", overlap.pairs_d_eucl, "distance", -np.inf, _kernels.D_EUCL),
     ("d_center", overlap.pairs_d_center, "distance", -np.inf, _kernels.D_CENTER),
+    ("d_center_3d", overlap.pairs_d_center_3d, "distance", -np.inf, _kernels.D_CENTER_3D),
 ):
     register_metric(Metric(_name, _fn, _kind, _floor, _code))
 

@@ -16,7 +16,8 @@ Semantics:
 * A track is born from an unmatched detection with ``hits = 1``. It is *confirmed* (output)
   once ``hits >= min_hit``; with ``warmup``, tracks born in the first ``min_hit`` frames of a
   scene (frame index < min_hit) are confirmed at birth. ``min_hit = 1`` confirms every birth.
-* A tentative (unconfirmed) track dies at its first missed frame.
+* A tentative (unconfirmed) track dies at its first missed frame (``tentative_death``
+  ``"first_miss"``), or, with ``"max_age"``, by ``max_age`` like a confirmed one (AB3DMOT).
 * A track dies when it has missed ``max_age`` consecutive frames, or when its score statistic
   is below ``death_threshold``: the online *average* of its score over every frame it lived
   (predicted frames included), or its *latest* score.
@@ -46,6 +47,7 @@ __all__ = [
     "FrameLife",
     "LifeState",
     "LifecycleParams",
+    "TentativeDeath",
     "advance",
     "birth",
     "deaths",
@@ -57,6 +59,7 @@ __all__ = [
 ]
 
 DeathMode = Literal["average", "latest"]
+TentativeDeath = Literal["first_miss", "max_age"]
 _FIELDS = ("hits", "misses", "age", "confirmed", "score", "score_mean")
 
 
@@ -74,6 +77,8 @@ class LifecycleParams:
         death_threshold: score below which a track dies.
         punish_num: unmatched confirmed tracks are output for at most this many frames.
         warmup: confirm at birth in the first ``min_hit`` frames of a scene.
+        tentative_death: ``"first_miss"`` (an unconfirmed track dies when first missed) or
+            ``"max_age"`` (only by ``max_age``, still matchable meanwhile).
     """
 
     min_hit: int = 1
@@ -85,6 +90,7 @@ class LifecycleParams:
     death_threshold: float | np.ndarray = 0.04
     punish_num: int = 1
     warmup: bool = True
+    tentative_death: TentativeDeath = "first_miss"
 
     def __post_init__(self) -> None:
         if self.min_hit < 1:
@@ -95,6 +101,10 @@ class LifecycleParams:
             raise ValueError(f"punish_num must be >= 0, got {self.punish_num}")
         if self.death_mode not in ("average", "latest"):
             raise ValueError(f"unknown death mode {self.death_mode!r}; known: average, latest")
+        if self.tentative_death not in ("first_miss", "max_age"):
+            raise ValueError(
+                f"unknown tentative death {self.tentative_death!r}; known: first_miss, max_age"
+            )
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -248,17 +258,19 @@ def advance(
     score_mean[...] = online_mean(score_mean, age + 1, score)
     confirmed |= hits >= params.min_hit
     stat = score_mean if params.death_mode == "average" else score
-    return (misses >= max_age) | ((confirmed == 0) & (misses > 0)) | (stat < death_threshold)
+    dead = (misses >= max_age) | (stat < death_threshold)
+    if params.tentative_death == "first_miss":
+        dead |= (confirmed == 0) & (misses > 0)
+    return dead
 
 
 def deaths(state: LifeState, params: LifecycleParams) -> np.ndarray:
     """(N,) bool: tracks that die this frame (after :func:`update`)."""
     stat = state.score_mean if params.death_mode == "average" else state.score
-    return (
-        (state.misses >= params.max_age)
-        | (~state.confirmed & (state.misses > 0))
-        | (stat < params.death_threshold)
-    )
+    dead = (state.misses >= params.max_age) | (stat < params.death_threshold)
+    if params.tentative_death == "first_miss":
+        dead |= ~state.confirmed & (state.misses > 0)
+    return dead
 
 
 def output_mask(state: LifeState, params: LifecycleParams) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Batched motion models (physics only): CV, CA (linear), CTRA, Bicycle (extended).
+"""Batched motion models (physics only): CV, CA, CVBox (linear), CTRA, Bicycle (extended).
 
 Each model is a frozen dataclass of its noise and geometry parameters with the methods
 ``f``, ``F``, ``f_and_F``, ``h``, ``H``, ``h_and_H``, ``Q``, ``R``, ``measurement``,
@@ -11,13 +11,14 @@ from __future__ import annotations
 
 from easypoly.errors import InputError
 from easypoly.motion.base import MotionModel, arc_integrals
-from easypoly.motion.linear import CA, CV
+from easypoly.motion.linear import CA, CV, CVBox
 from easypoly.motion.nonlinear import CTRA, Bicycle
 
 __all__ = [
     "CA",
     "CTRA",
     "CV",
+    "CVBox",
     "MOTION_MODELS",
     "Bicycle",
     "MotionModel",
@@ -27,6 +28,7 @@ __all__ = [
 
 MOTION_MODELS: dict[str, type[MotionModel]] = {
     "cv": CV,
+    "cv_box": CVBox,
     "ca": CA,
     "ctra": CTRA,
     "bicycle": Bicycle,
@@ -34,7 +36,8 @@ MOTION_MODELS: dict[str, type[MotionModel]] = {
 
 
 def make_model(name: str, **params) -> MotionModel:
-    """The motion model registered as ``name`` ("cv", "ca", "ctra", "bicycle") with ``params``."""
+    """The motion model registered as ``name`` ("cv", "ca", "cv_box", "ctra", "bicycle") with
+    ``params``."""
     try:
         cls = MOTION_MODELS[name.lower()]
     except KeyError:

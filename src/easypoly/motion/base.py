@@ -6,10 +6,17 @@ Every model is batched over N tracks. Conventions shared by all models:
 * The measurement is ``[x, y, vx, vy, yaw]`` (M = 5, metres, m/s, rad) when ``measure_velocity``
   is true (nuScenes detectors estimate a velocity), else ``[x, y, yaw]`` (M = 3, e.g. KITTI).
   The time-invariant states z, w, l, h are not part of the motion state: they are kept by
-  :mod:`easypoly.filters.size`.
+  :mod:`easypoly.filters.size` (except in models with ``filters_box``, e.g. CVBox, which
+  filter them and measure ``[x, y, (vx, vy,) z, w, l, h, yaw]``).
 * ``length`` (N,) box length in metres: only the Bicycle model uses it (its wheelbase is a
   fraction of the box length); every model accepts it so callers need not special-case.
 * Yaw is wrapped to [-pi, pi) by ``f``; Jacobians are those of the unwrapped map.
+* Noise: by default Q follows from each model's white-noise inputs over dt, R and the new-track
+  P from the ``*_std`` fields. ``q_fixed`` / ``r_fixed`` / ``p0_fixed`` replace them by fixed
+  diagonal matrices, Q per step whatever dt is: the form of Fast-Poly's released code. They
+  give one variance per *kind* of state (:data:`STATE_KINDS`: position, velocity or speed,
+  acceleration, heading, turn = yaw rate or slip), and each model places them on its own
+  state (``state_kinds``), so a class keeps its noise when its motion model changes.
 """
 
 from __future__ import annotations
@@ -22,7 +29,12 @@ import numpy as np
 
 from easypoly.boxes import wrap_angle
 
-__all__ = ["MotionModel", "arc_integrals", "as_dt", "white_input_noise"]
+__all__ = ["STATE_KINDS", "MotionModel", "arc_integrals", "as_dt", "white_input_noise"]
+
+#: Kinds of state component that fixed noise is given for: position (m), velocity or speed
+#: (m/s), acceleration (m/s^2), heading (rad), turn (yaw rate rad/s, or slip angle rad), size
+#: (box w, l, h in m; only models that filter the box size hold it).
+STATE_KINDS: tuple[str, ...] = ("pos", "vel", "acc", "yaw", "turn", "size")
 
 # Series of G_n(u) = int_0^1 t^n e^{iut} dt = sum_k (iu)^k / (k! (k + n + 1)), n = 0, 1, 2.
 _SERIES_TERMS = 14
@@ -78,22 +90,67 @@ class MotionModel:
     Fields shared by every model: ``measure_velocity`` (see the module docstring); ``pos_std``
     (m), ``vel_std`` (m/s), ``yaw_std`` (rad) give the default R and the new-track P;
     ``init_vel_std_unknown`` (m/s) is the new-track speed std when the velocity is unknown.
+    ``q_fixed``, ``r_fixed``, ``p0_fixed``: ``{kind: variance}`` over :data:`STATE_KINDS`;
+    when given, fixed diagonal Q (per step), R and new-track P instead (see the module
+    docstring); every kind the state (or, for R, the measurement) holds needs a value.
     Subclasses are frozen dataclasses adding their noise parameters; they define the class
     attributes ``name``, ``state_names``, ``linear`` and ``yaw_index``, and the methods
-    ``f_and_F``, ``h_and_H``, ``Q``, ``input_variances``, ``velocity`` and ``_box_state`` /
-    ``_init_std``.
+    ``f_and_F``, ``h_and_H``, ``_kinematic_Q``, ``input_variances``, ``velocity`` and
+    ``_box_state`` / ``_init_std``.
     """
 
     name: ClassVar[str]
     state_names: ClassVar[tuple[str, ...]]
+    #: the :data:`STATE_KINDS` entry of each state component
+    state_kinds: ClassVar[tuple[str, ...]]
     linear: ClassVar[bool]
     yaw_index: ClassVar[int]
+    #: the model filters the box's z, w, l, h (``box_size``); else the size filter keeps them
+    filters_box: ClassVar[bool] = False
 
     measure_velocity: bool = True
     pos_std: float = 0.5
     vel_std: float = 1.0
     yaw_std: float = 0.3
     init_vel_std_unknown: float = 10.0
+    q_fixed: tuple[tuple[str, float], ...] | None = None
+    r_fixed: tuple[tuple[str, float], ...] | None = None
+    p0_fixed: tuple[tuple[str, float], ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name, needed, positive in (
+            ("q_fixed", self.state_kinds, False),
+            ("r_fixed", self.meas_kinds, True),
+            ("p0_fixed", self.state_kinds, True),
+        ):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            value = dict(value)
+            unknown = sorted(set(value) - set(STATE_KINDS))
+            missing = sorted(set(needed) - set(value))
+            if unknown or missing:
+                kinds = ", ".join(sorted(set(needed)))
+                raise ValueError(
+                    f"{self.name}: {name} needs a variance for each of {kinds}"
+                    f" (kinds: {', '.join(STATE_KINDS)})"
+                    + (f"; unknown {', '.join(unknown)}" if unknown else "")
+                    + (f"; missing {', '.join(missing)}" if missing else "")
+                )
+            value = {k: float(v) for k, v in value.items()}
+            if not all(np.isfinite(v) and (v > 0 if positive else v >= 0) for v in value.values()):
+                raise ValueError(f"{self.name}: {name} must be finite and positive, got {value}")
+            # a config's mapping becomes a hashable, ordered tuple of pairs
+            object.__setattr__(self, name, tuple(sorted(value.items())))
+
+    def fixed_variances(self, name: str) -> np.ndarray | None:
+        """The diagonal of the fixed ``"q"``, ``"r"`` or ``"p0"`` matrix ((S,) or (M,)), or None
+        when that noise is not fixed."""
+        value = getattr(self, f"{name}_fixed")
+        if value is None:
+            return None
+        kinds = dict(value)
+        return np.array([kinds[k] for k in (self.meas_kinds if name == "r" else self.state_kinds)])
 
     # ------------------------------------------------------------------ dimensions
     @property
@@ -107,6 +164,13 @@ class MotionModel:
         return ("x", "y", "vx", "vy", "yaw") if self.measure_velocity else ("x", "y", "yaw")
 
     @property
+    def meas_kinds(self) -> tuple[str, ...]:
+        """The :data:`STATE_KINDS` entry of each measurement component."""
+        return (
+            ("pos", "pos", "vel", "vel", "yaw") if self.measure_velocity else ("pos", "pos", "yaw")
+        )
+
+    @property
     def meas_dim(self) -> int:
         """M, the number of measurement components."""
         return 5 if self.measure_velocity else 3
@@ -118,7 +182,11 @@ class MotionModel:
 
     @property
     def R(self) -> np.ndarray:
-        """(M, M) default measurement noise: diag of pos_std^2, vel_std^2, yaw_std^2."""
+        """(M, M) default measurement noise: ``diag(r_diag)``, else the diagonal of pos_std^2,
+        vel_std^2, yaw_std^2."""
+        fixed = self.fixed_variances("r")
+        if fixed is not None:
+            return np.diag(fixed)
         p, v, y = self.pos_std**2, self.vel_std**2, self.yaw_std**2
         return np.diag([p, p, v, v, y] if self.measure_velocity else [p, p, y])
 
@@ -136,7 +204,15 @@ class MotionModel:
         raise NotImplementedError
 
     def Q(self, x, dt, length=None) -> np.ndarray:
-        """(N, S, S) process noise covariance accumulated over ``dt``."""
+        """(N, S, S) process noise covariance of a step of ``dt``: the fixed ``q_fixed``
+        diagonal, else the model's white inputs accumulated over ``dt``."""
+        fixed = self.fixed_variances("q")
+        if fixed is not None:
+            return np.broadcast_to(np.diag(fixed), (np.shape(x)[0],) + (self.state_dim,) * 2)
+        return self._kinematic_Q(x, dt, length)
+
+    def _kinematic_Q(self, x, dt, length=None) -> np.ndarray:
+        """(N, S, S) process noise of the white noise inputs over ``dt``."""
         raise NotImplementedError
 
     def input_variances(self) -> np.ndarray:
@@ -145,15 +221,15 @@ class MotionModel:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ measurement
-    def h(self, x: np.ndarray) -> np.ndarray:
-        """(N, M) predicted measurement."""
-        return self.h_and_H(x)[0]
+    def h(self, x: np.ndarray, length: np.ndarray | None = None) -> np.ndarray:
+        """(N, M) predicted measurement (``length`` (N,) box lengths, for the Bicycle)."""
+        return self.h_and_H(x, length)[0]
 
-    def H(self, x: np.ndarray) -> np.ndarray:
+    def H(self, x: np.ndarray, length: np.ndarray | None = None) -> np.ndarray:
         """Measurement Jacobian: (M, S) for linear models, (N, M, S) otherwise."""
-        return self.h_and_H(x)[1]
+        return self.h_and_H(x, length)[1]
 
-    def h_and_H(self, x) -> tuple[np.ndarray, np.ndarray]:
+    def h_and_H(self, x, length=None) -> tuple[np.ndarray, np.ndarray]:
         """``(h(x), H(x))`` computed together."""
         raise NotImplementedError
 
@@ -183,12 +259,18 @@ class MotionModel:
         )
         x = self._box_state(box7, vel)
         S = self.state_dim
-        v_std = self.vel_std if known else self.init_vel_std_unknown
-        P = np.broadcast_to(np.diag(self._init_std(v_std) ** 2), (box7.shape[0], S, S))
-        return x, P.copy()
+        var = self.fixed_variances("p0")
+        if var is None:
+            var = self._init_std(self.vel_std if known else self.init_vel_std_unknown) ** 2
+        return x, np.broadcast_to(np.diag(var), (box7.shape[0], S, S)).copy()
 
-    def center(self, x: np.ndarray) -> np.ndarray:
-        """(N, 2) BEV centre x, y in metres."""
+    def box_size(self, x: np.ndarray) -> np.ndarray:
+        """(N, 4) the box's z, w, l, h from states (models with ``filters_box`` only)."""
+        raise NotImplementedError(f"{self.name} does not filter the box size")
+
+    def center(self, x: np.ndarray, length: np.ndarray | None = None) -> np.ndarray:
+        """(N, 2) BEV box centre x, y in metres (``length`` (N,): box lengths, for models whose
+        reference point is not the box centre)."""
         return x[:, :2]
 
     def yaw(self, x: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 from easypoly.boxes import wrap_angle
 from easypoly.motion.base import MotionModel, as_dt, white_input_noise
 
-__all__ = ["CA", "CV"]
+__all__ = ["CA", "CV", "CVBox"]
 
 
 def _poly(dt: np.ndarray, coef: np.ndarray) -> np.ndarray:
@@ -40,11 +40,11 @@ class _LinearModel(MotionModel):
         out[:, self.yaw_index] = wrap_angle(out[:, self.yaw_index])
         return out, F
 
-    def Q(self, x, dt, length=None):
+    def _kinematic_Q(self, x, dt, length=None):
         G = _poly(as_dt(dt, np.shape(x)[0]), self._G_COEF)
         return white_input_noise(G, self.input_variances())
 
-    def h_and_H(self, x):
+    def h_and_H(self, x, length=None):
         idx = self._meas_index()
         return np.asarray(x, dtype=np.float64)[:, idx], np.eye(self.state_dim)[idx]
 
@@ -96,6 +96,7 @@ class CV(_LinearModel):
 
     name = "cv"
     state_names = ("x", "y", "vx", "vy", "yaw")
+    state_kinds = ("pos", "pos", "vel", "vel", "yaw")
     yaw_index = 4
     _F_COEF = _CV_F
     _G_COEF = _CV_G
@@ -126,6 +127,7 @@ class CA(_LinearModel):
 
     name = "ca"
     state_names = ("x", "y", "vx", "vy", "ax", "ay", "yaw")
+    state_kinds = ("pos", "pos", "vel", "vel", "acc", "acc", "yaw")
     yaw_index = 6
     _F_COEF = _CA_F
     _G_COEF = _CA_G
@@ -140,3 +142,106 @@ class CA(_LinearModel):
     def _init_std(self, vel_std):
         v, a = vel_std, self.init_accel_std
         return np.array([self.pos_std, self.pos_std, v, v, a, a, self.yaw_std])
+
+
+def _cv_box_coefficients() -> tuple[np.ndarray, np.ndarray]:
+    F = np.zeros((2, 10, 10))
+    F[0] = np.eye(10)
+    F[1, 0, 2] = F[1, 1, 3] = F[1, 5, 6] = 1.0
+    # inputs: ax, ay, az (m/s^2), yaw rate (rad/s), w, l, h rates (m/s)
+    G = np.zeros((3, 10, 7))
+    G[1, 2, 0] = G[1, 3, 1] = G[1, 6, 2] = G[1, 4, 3] = 1.0
+    G[1, 7, 4] = G[1, 8, 5] = G[1, 9, 6] = 1.0
+    G[2, 0, 0] = G[2, 1, 1] = G[2, 5, 2] = 0.5
+    return F, G
+
+
+_CV_BOX_F, _CV_BOX_G = _cv_box_coefficients()
+
+
+@dataclass(frozen=True)
+class CVBox(_LinearModel):
+    """Constant velocity in 3D with the box size in the state: AB3DMOT's Kalman filter. State
+    (S = 10): ``[x, y, vx, vy, yaw, z, vz, w, l, h]`` (the first five as in :class:`CV`).
+
+    x, y, z move at constant velocity; yaw, w, l, h are random walks. The box's z, w, l, h come
+    from the state (``box_size``), not from the size filter; the state's z is that of the point
+    ``z_ref_offset`` x h below the box centre (0: the centre; 0.5: the bottom, which AB3DMOT
+    filters, KITTI's box location). Process noise: white acceleration
+    ``accel_std`` on x, y and ``z_accel_std`` on z (m/s^2), ``yaw_rate_std`` (rad/s),
+    ``size_rate_std`` (m/s) on each size. Measurement ``[x, y, z, w, l, h, yaw]`` (with
+    ``measure_velocity``: ``[x, y, vx, vy, z, w, l, h, yaw]``); default R from ``pos_std`` (x, y,
+    z), ``vel_std``, ``size_std``, ``yaw_std``. New tracks: box from the detection, vertical
+    velocity 0 (std ``init_vel_std_unknown``).
+    """
+
+    accel_std: float = 2.0
+    z_accel_std: float = 0.5
+    yaw_rate_std: float = 0.5
+    size_rate_std: float = 0.1
+    size_std: float = 0.2
+    z_ref_offset: float = 0.0
+
+    name = "cv_box"
+    state_names = ("x", "y", "vx", "vy", "yaw", "z", "vz", "w", "l", "h")
+    state_kinds = ("pos", "pos", "vel", "vel", "yaw", "pos", "vel", "size", "size", "size")
+    yaw_index = 4
+    filters_box = True
+    _F_COEF = _CV_BOX_F
+    _G_COEF = _CV_BOX_G
+
+    def _meas_index(self) -> list[int]:
+        return [0, 1, 2, 3, 5, 7, 8, 9, 4] if self.measure_velocity else [0, 1, 5, 7, 8, 9, 4]
+
+    @property
+    def meas_names(self) -> tuple[str, ...]:
+        return tuple(self.state_names[i] for i in self._meas_index())
+
+    @property
+    def meas_kinds(self) -> tuple[str, ...]:
+        return tuple(self.state_kinds[i] for i in self._meas_index())
+
+    @property
+    def meas_dim(self) -> int:
+        return len(self._meas_index())
+
+    @property
+    def R(self) -> np.ndarray:
+        fixed = self.fixed_variances("r")
+        if fixed is not None:
+            return np.diag(fixed)
+        std = {"pos": self.pos_std, "vel": self.vel_std, "yaw": self.yaw_std}
+        std["size"] = self.size_std
+        return np.diag([std[k] ** 2 for k in self.meas_kinds])
+
+    def box_size(self, x):
+        x = np.asarray(x)
+        return np.stack([x[:, 5] + self.z_ref_offset * x[:, 9], x[:, 7], x[:, 8], x[:, 9]], 1)
+
+    def measurement(self, box7, velocity=None):
+        box7 = np.array(box7, dtype=np.float64)
+        box7[:, 2] -= self.z_ref_offset * box7[:, 5]
+        if not self.measure_velocity:
+            return box7
+        if velocity is None:
+            raise ValueError(f"{self.name}: measure_velocity is set but no velocity was given")
+        return np.concatenate([box7[:, :2], velocity, box7[:, 2:]], axis=1)
+
+    def input_variances(self):
+        a, z, y, s = (
+            self.accel_std**2,
+            self.z_accel_std**2,
+            self.yaw_rate_std**2,
+            self.size_rate_std**2,
+        )
+        return np.array([a, a, z, y, s, s, s])
+
+    def _box_state(self, box7, vel):
+        zeros = np.zeros((box7.shape[0], 1))
+        z = box7[:, 2:3] - self.z_ref_offset * box7[:, 5:6]
+        return np.concatenate([box7[:, :2], vel, box7[:, 6:7], z, zeros, box7[:, 3:6]], 1)
+
+    def _init_std(self, vel_std):
+        p, s = self.pos_std, self.size_std
+        vz = self.init_vel_std_unknown
+        return np.array([p, p, vel_std, vel_std, self.yaw_std, p, vz, s, s, s])

@@ -72,7 +72,7 @@ class _ExtendedModel(MotionModel):
         x[:, 4] = yaw
         return x
 
-    def h_and_H(self, x):
+    def h_and_H(self, x, length=None):
         x = np.asarray(x, dtype=np.float64)
         n = x.shape[0]
         if not self.measure_velocity:
@@ -117,6 +117,7 @@ class CTRA(_ExtendedModel):
 
     name = "ctra"
     state_names = ("x", "y", "v", "a", "yaw", "yaw_rate")
+    state_kinds = ("pos", "pos", "vel", "acc", "yaw", "turn")
 
     def _course(self, x):
         return x[:, 4]
@@ -146,7 +147,7 @@ class CTRA(_ExtendedModel):
         F[:, 4, 5] = T
         return out, F
 
-    def Q(self, x, dt, length=None):
+    def _kinematic_Q(self, x, dt, length=None):
         x = np.asarray(x, dtype=np.float64)
         n = x.shape[0]
         T = as_dt(dt, n)
@@ -162,25 +163,29 @@ class CTRA(_ExtendedModel):
 
 @dataclass(frozen=True)
 class Bicycle(_ExtendedModel):
-    """Kinematic bicycle with the reference point at the centre of gravity (the box centre).
+    """Kinematic bicycle with the state's reference point at the centre of gravity (CoG).
 
     State (S = 6): ``[x, y, v, a, yaw, beta]``: CoG position (m), signed CoG speed (m/s), its
     rate (m/s^2), body heading (rad) and slip angle ``beta`` (rad), the angle between the CoG
-    velocity and the body heading. The steering angle is not a state: it follows from
-    ``tan(beta) = rear_ratio * tan(delta)`` (:meth:`steering_angle`); using ``beta`` keeps
-    the state free of ``tan`` poles.
+    velocity and the body heading. The steering angle ``delta`` is not a state: it follows from
+    ``tan(beta) = (l_r / L) tan(delta)`` (:meth:`steering_angle`); using ``beta`` keeps the
+    state free of ``tan`` poles.
 
-    Geometry, for a box of length ``l``: wheelbase ``L = wheelbase_ratio * l``; rear ratio =
-    the distance from the **rear axle to the centre of gravity as a fraction of the
-    wheelbase**, ``l_r = rear_ratio * L`` (so ``l_f = (1 - rear_ratio) * L``). The paper uses
-    0.6 / 0.3, Fast-Poly 0.8 / 0.5.
+    Geometry, as the paper and Fast-Poly's code mean it, for a box of length ``l``: the
+    wheelbase ``L = wheelbase_ratio * l`` is centred in the box; ``rear_ratio`` (the paper's
+    "rear tire ratio", Fast-Poly's ``lf_r``) puts the CoG ``l_f = rear_ratio * L`` behind the
+    front axle and ``l_r = (1 - rear_ratio) * L`` ahead of the rear axle, so the CoG lies
+    ``(0.5 - rear_ratio) * L`` ahead of the box centre (:meth:`cog_offset`). The paper's 0.6 /
+    0.3 give ``l_f = 0.18 l``, ``l_r = 0.42 l`` and a CoG 0.12 l ahead of the centre;
+    Fast-Poly's 0.8 / 0.5 put the CoG at the centre with ``l_r = 0.4 l``. Boxes are measured
+    and output at their centre: ``h`` and :meth:`center` move the CoG back by the offset.
 
     Motion over dt with constant beta: the CoG runs along a circle of curvature
     ``k = sin(beta) / l_r`` (yaw rate ``v sin(beta) / l_r``), covering the arc length
     ``s = v dt + a dt^2 / 2``; the heading turns by ``k s``. This is exact for any speed
-    profile and smooth as ``beta -> 0``. The prediction clips beta to ``[-max_slip,
-    max_slip]`` (the steering limit; F is the Jacobian of the clipped map), so an update
-    cannot leave the track spinning. Velocity output ``v (cos, sin)(yaw + beta)``.
+    profile and smooth as ``beta -> 0``. With ``max_slip`` set, the prediction clips beta to
+    ``[-max_slip, max_slip]`` (a steering limit; F is the Jacobian of the clipped map; None,
+    as in Fast-Poly, never clips). Velocity output ``v (cos, sin)(yaw + beta)``.
     Process noise: white jerk ``jerk_std`` (m/s^3), white slip rate ``slip_rate_std``
     (rad/s) and a heading random walk ``yaw_rate_std`` (rad/s). Measurement
     ``[x, y, vx, vy, yaw]`` (or ``[x, y, yaw]``). Every dynamic method needs ``length`` (N,).
@@ -193,18 +198,34 @@ class Bicycle(_ExtendedModel):
     yaw_rate_std: float = 0.2
     init_accel_std: float = 2.0
     init_slip_std: float = 0.05
-    max_slip: float = 0.5
+    max_slip: float | None = 0.5
 
     name = "bicycle"
     state_names = ("x", "y", "v", "a", "yaw", "slip")
+    state_kinds = ("pos", "pos", "vel", "acc", "yaw", "turn")
     _course_has_slip = True
 
     def __post_init__(self) -> None:
-        if not (self.wheelbase_ratio > 0.0 and 0.0 < self.rear_ratio <= 1.0 and self.max_slip > 0):
+        super().__post_init__()
+        if not (
+            self.wheelbase_ratio > 0.0
+            and 0.0 <= self.rear_ratio < 1.0
+            and (self.max_slip is None or self.max_slip > 0)
+        ):
             raise ValueError(
-                "Bicycle needs wheelbase_ratio > 0, 0 < rear_ratio <= 1 and max_slip > 0, got "
-                f"{self.wheelbase_ratio}, {self.rear_ratio} and {self.max_slip}"
+                "Bicycle needs wheelbase_ratio > 0, 0 <= rear_ratio < 1 and max_slip > 0 (or "
+                f"None), got {self.wheelbase_ratio}, {self.rear_ratio} and {self.max_slip}"
             )
+
+    @property
+    def rear_per_length(self) -> float:
+        """``l_r / l``: the CoG-to-rear-axle distance per metre of box length."""
+        return (1.0 - self.rear_ratio) * self.wheelbase_ratio
+
+    @property
+    def cog_per_length(self) -> float:
+        """The CoG's offset ahead of the box centre per metre of box length (may be < 0)."""
+        return (0.5 - self.rear_ratio) * self.wheelbase_ratio
 
     def _course(self, x):
         return x[:, 4] + x[:, 5]
@@ -213,17 +234,52 @@ class Bicycle(_ExtendedModel):
         p, v = self.pos_std, vel_std
         return np.array([p, p, v, self.init_accel_std, self.yaw_std, self.init_slip_std])
 
+    def _box_state(self, box7, vel):
+        x = super()._box_state(box7, vel)
+        x[:, :2] += self.cog_offset(box7[:, 4])[:, None] * np.stack(
+            [np.cos(box7[:, 6]), np.sin(box7[:, 6])], axis=-1
+        )
+        return x
+
     def rear_distance(self, length: np.ndarray) -> np.ndarray:
-        """(N,) distance l_r (m) from the rear axle to the centre of gravity, at least
-        ``MIN_REAR_DISTANCE`` (a degenerate zero-length box must not divide by zero)."""
+        """(N,) distance l_r (m) from the CoG to the rear axle, at least ``MIN_REAR_DISTANCE``
+        (a degenerate zero-length box must not divide by zero)."""
         if length is None:
             raise ValueError("the Bicycle model needs the box length (length=...)")
-        lr = self.rear_ratio * self.wheelbase_ratio * np.asarray(length, dtype=np.float64)
+        lr = self.rear_per_length * np.asarray(length, dtype=np.float64)
         return np.maximum(lr, MIN_REAR_DISTANCE)
 
+    def cog_offset(self, length: np.ndarray) -> np.ndarray:
+        """(N,) distance (m) of the CoG ahead of the box centre along the heading."""
+        if length is None:
+            raise ValueError("the Bicycle model needs the box length (length=...)")
+        return self.cog_per_length * np.asarray(length, dtype=np.float64)
+
+    def center(self, x: np.ndarray, length: np.ndarray | None = None) -> np.ndarray:
+        """(N, 2) BEV box centre: the CoG moved back by :meth:`cog_offset`."""
+        x = np.asarray(x, dtype=np.float64)
+        if self.cog_per_length == 0.0:
+            return x[:, :2]
+        d = self.cog_offset(length)
+        return x[:, :2] - d[:, None] * np.stack([np.cos(x[:, 4]), np.sin(x[:, 4])], axis=-1)
+
+    def h_and_H(self, x, length=None):
+        z, H = super().h_and_H(x, length)
+        if self.cog_per_length == 0.0:
+            return z, H
+        x = np.asarray(x, dtype=np.float64)
+        d = self.cog_offset(length)
+        c, s = np.cos(x[:, 4]), np.sin(x[:, 4])
+        z[:, 0] -= d * c
+        z[:, 1] -= d * s
+        H = H.copy()
+        H[:, 0, 4] += d * s
+        H[:, 1, 4] -= d * c
+        return z, H
+
     def steering_angle(self, x: np.ndarray) -> np.ndarray:
-        """(N,) front-wheel steering angle delta (rad): ``tan(beta) = rear_ratio tan(delta)``."""
-        return np.arctan(np.tan(np.asarray(x)[:, 5]) / self.rear_ratio)
+        """(N,) front-wheel steering angle delta (rad): ``tan(beta) = (l_r / L) tan(delta)``."""
+        return np.arctan(np.tan(np.asarray(x)[:, 5]) / (1.0 - self.rear_ratio))
 
     def f_and_F(self, x, dt, length=None):
         x = np.asarray(x, dtype=np.float64)
@@ -231,8 +287,9 @@ class Bicycle(_ExtendedModel):
         T = as_dt(dt, n)
         lr = as_dt(self.rear_distance(length), n)
         v, a, th = x[:, 2], x[:, 3], x[:, 4]
-        b = np.clip(x[:, 5], -self.max_slip, self.max_slip)
-        inside = np.abs(x[:, 5]) < self.max_slip  # d(clipped beta) / d(beta)
+        limit = np.inf if self.max_slip is None else self.max_slip
+        b = np.clip(x[:, 5], -limit, limit)
+        inside = np.abs(x[:, 5]) < limit  # d(clipped beta) / d(beta)
         s = v * T + 0.5 * a * T * T
         k = np.sin(b) / lr
         dk = np.cos(b) / lr  # dk / dbeta
@@ -253,13 +310,14 @@ class Bicycle(_ExtendedModel):
         F[:, :, 5] *= inside[:, None]
         return out, F
 
-    def Q(self, x, dt, length=None):
+    def _kinematic_Q(self, x, dt, length=None):
         x = np.asarray(x, dtype=np.float64)
         n = x.shape[0]
         T = as_dt(dt, n)
         lr = as_dt(self.rear_distance(length), n)
         v, a = x[:, 2], x[:, 3]
-        b = np.clip(x[:, 5], -self.max_slip, self.max_slip)
+        limit = np.inf if self.max_slip is None else self.max_slip
+        b = np.clip(x[:, 5], -limit, limit)
         s = v * T + 0.5 * a * T * T
         e = np.exp(1j * (x[:, 4] + b))
         G = _jerk_gain(e, T, 3)

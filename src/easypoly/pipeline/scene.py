@@ -67,15 +67,21 @@ def run_scene(config: TrackerConfig | Mapping[str, Any], scene: SceneInput) -> S
     """Track one scene with a fresh :class:`easypoly.tracker.Tracker`.
 
     ``config``: a TrackerConfig, or its plain-dict form (``config.to_dict()``, what executors
-    send to workers: plain dicts pickle everywhere).
+    send to workers: plain dicts pickle everywhere). With ``offline.enabled`` the tracks are
+    post-processed (:func:`easypoly.offline.postprocess`) once the whole scene is tracked.
     """
     from easypoly.tracker import Tracker
 
-    tracker = Tracker(as_config(config))
+    config = as_config(config)
+    tracker = Tracker(config)
     tracks = tuple(
         tracker.step(float(t), frame)
         for t, frame in zip(scene.timestamps.tolist(), scene.frames, strict=True)
     )
+    if config.offline.enabled:
+        from easypoly.offline import postprocess
+
+        tracks = postprocess(tracks, scene.timestamps, config.offline.params(config.classes))
     return SceneResult(scene.name, scene.sample_tokens, tracks, tracker.num_ids_issued)
 
 

@@ -1,4 +1,5 @@
-"""KITTI tracking I/O: labels, PointRCNN detections, results, calibration, frame conversion."""
+"""KITTI tracking I/O: labels, PointRCNN detections, results, calibration, frame conversion,
+and the conversion to a nuScenes-format benchmark (:func:`export_benchmark`)."""
 
 from easypoly.datasets.kitti.calib import KittiCalibration, read_calib
 from easypoly.datasets.kitti.files import (
@@ -24,6 +25,7 @@ from easypoly.datasets.kitti.frames import (
     observation_angle,
     project_to_image,
 )
+from easypoly.datasets.kitti.nuscenes_export import export_benchmark
 
 __all__ = [
     "CLASS_TO_KITTI_TYPE",
@@ -34,6 +36,7 @@ __all__ = [
     "KittiObjects",
     "camera_corners",
     "camera_to_ground",
+    "export_benchmark",
     "format_results",
     "ground_to_camera",
     "objects_to_boxes",

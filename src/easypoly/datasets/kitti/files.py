@@ -5,17 +5,33 @@ kinds, in the file's row order. Geometry stays in the rectified camera frame of 
 (x right, y down, z forward; ``location`` is the *bottom* centre; ``rotation_y`` about camera y);
 :mod:`easypoly.datasets.kitti.frames` converts to the tracker's ground-plane frame.
 
-Detection scores: PointRCNN writes raw logits (about -0.9 to 15.7). :func:`read_detections`
-maps them through the logistic sigmoid by default, so that scores are probabilities in (0, 1)
-as the tracker's score filter, its score update ``1 - (1 - det)(1 - pred)`` and its deletion
-thresholds expect. The sigmoid is strictly increasing, so the ranking of boxes (and thus every
-ranking-based metric) is unchanged; a logit threshold ``t`` is the probability ``sigmoid(t)``.
+Detection scores: the tracker's score filter, its score update ``1 - (1 - det)(1 - pred)``
+and its deletion thresholds expect probabilities. PointRCNN writes raw logits (about -0.9 to
+15.7); PV-RCNN, CasA and most OpenPCDet exports write probabilities. The detection readers'
+``score`` option (:data:`SCORE_CHOICES`):
+
+- ``"auto"`` (default): scores all in [0, 1] are probabilities and kept; any score outside
+  [0, 1] means logits, mapped through the logistic sigmoid. The decision is made once over
+  everything one call reads (:func:`read_detection_split`: all sequences and classes of a run),
+  so that a file whose logits happen to lie in [0, 1] cannot flip the scale;
+- ``"sigmoid"`` (or ``"logit"``): force logits (warns when every score is in [0, 1]);
+- ``"probability"``: force probabilities (InputError on a score outside [0, 1]);
+- ``"raw"``: keep the values, unchecked.
+
+The sigmoid is strictly increasing, so the ranking of boxes (and thus every ranking-based
+metric) is unchanged; a logit threshold ``t`` is the probability ``sigmoid(t)``.
+
+Angles: every reader wraps ``rotation_y`` and ``alpha`` into (-pi, pi] (KITTI's range; values
+already in it are kept bit for bit), except KITTI's placeholders: ``alpha`` -10 and the angles
+of ``DontCare`` rows stay as written. (:func:`easypoly.boxes.wrap_angle`, used by the
+frame conversion, gives [-pi, pi): the two differ only at -pi, the same heading.)
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +41,10 @@ from easypoly.io_utils import atomic_write_text
 
 #: PointRCNN CSV type id -> KITTI type name.
 DETECTION_TYPE_NAMES: dict[int, str] = {1: "Pedestrian", 2: "Car", 3: "Cyclist"}
+#: ``score`` options of the detection readers (module docstring); ``"logit"`` = ``"sigmoid"``.
+SCORE_CHOICES = ("auto", "sigmoid", "logit", "probability", "raw")
+#: KITTI's ``alpha`` of rows without an observation angle (kept as written).
+ALPHA_UNKNOWN = -10.0
 
 _OBJECT_FIELDS = (
     "frame",
@@ -175,6 +195,23 @@ def _integer(path: Path, values: np.ndarray, what: str) -> np.ndarray:
     return out
 
 
+def wrap_kitti_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Angles (rad) wrapped into (-pi, pi]; values already in it are returned unchanged."""
+    angle = np.asarray(angle, dtype=np.float64)
+    wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+    wrapped = np.where(wrapped <= -np.pi, wrapped + 2.0 * np.pi, wrapped)  # mod rounded to 2 pi
+    return np.where((angle > -np.pi) & (angle <= np.pi), angle, wrapped)
+
+
+def _wrap_angles(
+    obj_type: np.ndarray, alpha: np.ndarray, rotation_y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(alpha, rotation_y) wrapped into (-pi, pi], placeholders kept (module docstring)."""
+    keep = obj_type == "DontCare"
+    alpha = np.where(keep | (alpha == ALPHA_UNKNOWN), alpha, wrap_kitti_angle(alpha))
+    return alpha, np.where(keep, rotation_y, wrap_kitti_angle(rotation_y))
+
+
 def _label_table(path: Path, n_cols: tuple[int, ...]) -> KittiObjects:
     rows = _split_rows(path, None, n_cols)
     if not rows:
@@ -192,17 +229,19 @@ def _label_table(path: Path, n_cols: tuple[int, ...]) -> KittiObjects:
     score = (
         _to_float(path, table, [17], "score")[:, 0] if width == 18 else np.full(len(rows), np.nan)
     )
+    obj_type = table[:, 2].astype(str)
+    alpha, rotation_y = _wrap_angles(obj_type, numeric[:, 4], numeric[:, 15])
     return KittiObjects(
         frame=frame,
         track_id=_integer(path, numeric[:, 1], "track_id"),
-        obj_type=table[:, 2].astype(str),
+        obj_type=obj_type,
         truncated=numeric[:, 2],
         occluded=numeric[:, 3].astype(np.int64),
-        alpha=numeric[:, 4],
+        alpha=alpha,
         bbox=numeric[:, 5:9],
         dimensions=numeric[:, 9:12],
         location=numeric[:, 12:15],
-        rotation_y=numeric[:, 15],
+        rotation_y=rotation_y,
         score=score,
     )
 
@@ -224,15 +263,80 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
     return np.where(x >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
 
 
-def read_detections(path: str | os.PathLike[str], score: str = "sigmoid") -> KittiObjects:
-    """Read a PointRCNN detection CSV (``frame,type,x1,y1,x2,y2,score,h,w,l,x,y,z,rot_y,alpha``).
+@dataclass(frozen=True, slots=True)
+class ScoreScale:
+    """How the detection scores of one read were interpreted (module docstring).
 
-    ``score``: ``"sigmoid"`` (default) maps the raw logits to probabilities (see module
-    docstring); ``"raw"`` keeps the logits. Type ids 1, 2, 3 become Pedestrian, Car, Cyclist.
+    scale: ``"logit"`` (mapped through the sigmoid), ``"probability"`` (kept) or ``"raw"``
+    (kept, unchecked); requested: the ``score`` option (``"logit"`` is spelled ``"sigmoid"``);
+    low, high: range of the scores as written (NaN without rows); count: number of rows.
     """
-    if score not in ("sigmoid", "raw"):
-        raise ValueError(f"score must be 'sigmoid' or 'raw', got {score!r}")
-    path = Path(path)
+
+    scale: str
+    requested: str
+    low: float
+    high: float
+    count: int
+
+    def apply(self, objects: KittiObjects) -> KittiObjects:
+        """``objects`` with their scores transformed by this scale."""
+        if self.scale != "logit":
+            return objects
+        return replace(objects, score=sigmoid(objects.score))
+
+    def describe(self) -> str:
+        """One line, e.g. ``logits (sigmoid applied; detected), range -0.9342..15.73``."""
+        what = {
+            "logit": "logits (sigmoid applied",
+            "probability": "probabilities (kept",
+            "raw": "raw values (no transform",
+        }[self.scale]
+        how = "detected" if self.requested == "auto" else "forced"
+        if not self.count:
+            return f"{what}; {how}), no detections"
+        return f"{what}; {how}), range {self.low:.4g}..{self.high:.4g}"
+
+
+def _score_scale(parts: list[tuple[Path, np.ndarray]], score: str, where: Path) -> ScoreScale:
+    """Decide the scale once over the scores of all ``(file, scores)`` of one read."""
+    scores = np.concatenate([s for _, s in parts]) if parts else np.zeros(0)
+    low, high = (float(scores.min()), float(scores.max())) if len(scores) else (np.nan, np.nan)
+    in_unit = not len(scores) or (low >= 0.0 and high <= 1.0)
+    requested = "sigmoid" if score == "logit" else score
+    if score == "auto":
+        scale = "probability" if in_unit else "logit"
+    elif requested == "sigmoid":
+        scale = "logit"
+        if len(scores) and in_unit:
+            warnings.warn(
+                f"{where}: score='sigmoid' on scores that all lie in [0, 1] (range "
+                f"{low:.4g}..{high:.4g}, {len(scores)} boxes), as probabilities do; the sigmoid "
+                "maps them into [0.5, 0.731] (use 'auto' or 'probability' for probabilities)",
+                UserWarning,
+                stacklevel=3,
+            )
+    elif score == "probability":
+        scale = "probability"
+        for file, values in parts:
+            bad = (values < 0.0) | (values > 1.0)
+            if bad.any():
+                row = int(np.nonzero(bad)[0][0])
+                raise InputError(
+                    f"{file}: data row {row + 1}: score {values[row]:g} is outside [0, 1], "
+                    "which score='probability' requires (logits? use 'auto' or 'logit')"
+                )
+    else:
+        scale = "raw"
+    return ScoreScale(scale, requested, low, high, len(scores))
+
+
+def _check_score_choice(score: str) -> None:
+    if score not in SCORE_CHOICES:
+        raise ValueError(f"score must be one of {', '.join(SCORE_CHOICES)}, got {score!r}")
+
+
+def _parse_detections(path: Path) -> KittiObjects:
+    """One detection CSV with its scores as written (angles wrapped)."""
     rows = _split_rows(path, ",", (15,))
     if not rows:
         return KittiObjects.empty()
@@ -246,40 +350,80 @@ def read_detections(path: str | os.PathLike[str], score: str = "sigmoid") -> Kit
     frame = _integer(path, table[:, 0], "frame")
     if np.any(frame < 0):
         raise InputError(f"{path}: data row {int(np.argmin(frame)) + 1}: negative frame")
+    obj_type = np.array([DETECTION_TYPE_NAMES[int(t)] for t in type_id], dtype="<U16")
+    alpha, rotation_y = _wrap_angles(obj_type, table[:, 14], table[:, 13])
     return KittiObjects(
         frame=frame,
         track_id=np.full(n, -1, dtype=np.int64),
-        obj_type=np.array([DETECTION_TYPE_NAMES[int(t)] for t in type_id], dtype="<U16"),
+        obj_type=obj_type,
         truncated=np.zeros(n),
         occluded=np.zeros(n, dtype=np.int64),
-        alpha=table[:, 14],
+        alpha=alpha,
         bbox=table[:, 2:6],
         dimensions=table[:, 7:10],
         location=table[:, 10:13],
-        rotation_y=table[:, 13],
-        score=sigmoid(table[:, 6]) if score == "sigmoid" else table[:, 6],
+        rotation_y=rotation_y,
+        score=table[:, 6],
     )
+
+
+def read_detections(path: str | os.PathLike[str], score: str = "auto") -> KittiObjects:
+    """Read a PointRCNN detection CSV (``frame,type,x1,y1,x2,y2,score,h,w,l,x,y,z,rot_y,alpha``).
+
+    ``score``: one of :data:`SCORE_CHOICES` (module docstring), decided over this file alone;
+    to read a run, use :func:`read_detection_split`. Type ids 1, 2, 3 become Pedestrian, Car,
+    Cyclist; angles are wrapped into (-pi, pi].
+    """
+    _check_score_choice(score)
+    path = Path(path)
+    objects = _parse_detections(path)
+    return _score_scale([(path, objects.score)], score, path).apply(objects)
+
+
+def read_detection_split(
+    root: str | os.PathLike[str],
+    sequences: list[str] | tuple[str, ...],
+    types: tuple[str, ...] = ("Car", "Pedestrian", "Cyclist"),
+    score: str = "auto",
+) -> tuple[dict[str, KittiObjects], ScoreScale]:
+    """The detections of several sequences from ``root/<Type>/<seq>.txt`` (a missing file =
+    none), with one score scale decided over all of them: ``({seq: rows}, scale)``.
+
+    ``score``: one of :data:`SCORE_CHOICES` (module docstring). Raises InputError when none of
+    the type folders exists under ``root``.
+    """
+    _check_score_choice(score)
+    root = Path(root)
+    if not any((root / t).is_dir() for t in types):
+        raise InputError(f"{root}: expected sub-folders {', '.join(types)} of detection files")
+    files = {
+        seq: [root / t / f"{seq}.txt" for t in types if (root / t / f"{seq}.txt").is_file()]
+        for seq in sequences
+    }
+    parsed = {seq: [(f, _parse_detections(f)) for f in paths] for seq, paths in files.items()}
+    scale = _score_scale(
+        [(f, objects.score) for parts in parsed.values() for f, objects in parts], score, root
+    )
+    out = {
+        seq: KittiObjects.concat([scale.apply(objects) for _, objects in parts])
+        for seq, parts in parsed.items()
+    }
+    return out, scale
 
 
 def read_detection_dir(
     root: str | os.PathLike[str],
     sequence: str,
     types: tuple[str, ...] = ("Car", "Pedestrian", "Cyclist"),
-    score: str = "sigmoid",
+    score: str = "auto",
 ) -> KittiObjects:
     """All detections of one sequence from ``root/<Type>/<sequence>.txt`` (a missing file = none).
 
-    Raises InputError when none of the type folders exists under ``root``.
+    ``score`` as in :func:`read_detection_split`, decided over this sequence's files: for
+    several sequences of one run use :func:`read_detection_split` (or force the scale it found,
+    ``score=scale.scale``). Raises InputError when none of the type folders exists under ``root``.
     """
-    root = Path(root)
-    if not any((root / t).is_dir() for t in types):
-        raise InputError(f"{root}: expected sub-folders {', '.join(types)} of detection files")
-    parts = []
-    for t in types:
-        file = root / t / f"{sequence}.txt"
-        if file.is_file():
-            parts.append(read_detections(file, score=score))
-    return KittiObjects.concat(parts)
+    return read_detection_split(root, [sequence], types, score)[0][sequence]
 
 
 def format_results(objects: KittiObjects) -> str:

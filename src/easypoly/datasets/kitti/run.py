@@ -14,7 +14,8 @@ from easypoly.classes import CLASS_NAMES
 from easypoly.datasets.kitti.calib import KittiCalibration, read_calib
 from easypoly.datasets.kitti.files import (
     KittiObjects,
-    read_detection_dir,
+    ScoreScale,
+    read_detection_split,
     read_seqmap,
     write_results,
 )
@@ -32,6 +33,9 @@ from easypoly.errors import InputError
 KITTI_FRAME_RATE = 10.0
 #: result-file score columns: the tracker's score in each frame (online), or each track's mean
 SCORE_MODES = ("frame", "track")
+#: result-file 2D boxes: the projection of each written 3D box, or the 2D box of the detection
+#: last matched to its track (AB3DMOT's files: stale while the track is predicted)
+BOX2D_MODES = ("projected", "detection")
 #: track-level scores are multiples of this, so that any number of copies sums exactly
 TRACK_SCORE_STEP = 2.0**-32
 
@@ -60,11 +64,18 @@ def _track_mean_scores(objects: KittiObjects) -> np.ndarray:
 
 
 def tracks_to_objects(
-    frame: int, boxes, ids: np.ndarray, calib: KittiCalibration, image_size=KITTI_IMAGE_SIZE
+    frame: int,
+    boxes,
+    ids: np.ndarray,
+    calib: KittiCalibration,
+    image_size=KITTI_IMAGE_SIZE,
+    bbox: np.ndarray | None = None,
 ) -> KittiObjects:
-    """One frame of tracker output (ground-plane Boxes + ids) -> result rows in camera terms."""
+    """One frame of tracker output (ground-plane Boxes + ids) -> result rows in camera terms;
+    2D boxes projected from the 3D ones, or ``bbox`` (N, 4) where given."""
     location, dimensions, rotation_y = ground_to_camera(boxes.center, boxes.size, boxes.yaw)
-    bbox, _ = project_to_image(location, dimensions, rotation_y, calib.P2, image_size)
+    if bbox is None:
+        bbox, _ = project_to_image(location, dimensions, rotation_y, calib.P2, image_size)
     n = len(boxes)
     names = [CLASS_TO_KITTI_TYPE.get(CLASS_NAMES[i]) for i in boxes.label]
     if any(name is None for name in names):
@@ -102,11 +113,21 @@ def confident_tracks(objects: KittiObjects, min_score: Mapping[str, float]) -> K
 
 
 def track_sequence(
-    tracker, detections: KittiObjects, n_frames: int, calib: KittiCalibration
+    tracker,
+    detections: KittiObjects,
+    n_frames: int,
+    calib: KittiCalibration,
+    box2d: str = "projected",
 ) -> KittiObjects:
     """Run ``tracker`` (reset first) over frames ``0 .. n_frames - 1`` -> all result rows.
 
+    ``box2d`` (:data:`BOX2D_MODES`): ``"detection"`` writes the 2D box of the detection last
+    matched to each track (where the tracker reports it: not after offline post-processing,
+    whose boxes are projected).
+
     ``tracker`` is an :class:`easypoly.tracker.Tracker`; frame f is stepped at time f / 10 s.
+    With its config's ``offline.enabled`` the sequence's tracks are post-processed
+    (:func:`easypoly.offline.postprocess`) before they become rows.
     """
     tracker.reset()
     boxes = objects_to_boxes(detections)
@@ -115,12 +136,53 @@ def track_sequence(
         raise InputError(f"detections: frame {frames.max()} beyond the seqmap's {n_frames} frames")
     order = np.argsort(frames, kind="stable")
     bounds = np.searchsorted(frames[order], np.arange(n_frames + 1))
-    out = []
-    for f in range(n_frames):
-        result = tracker.step(f / KITTI_FRAME_RATE, boxes.take(order[bounds[f] : bounds[f + 1]]))
-        if len(result):
-            out.append(tracks_to_objects(f, result.boxes, result.ids, calib))
+    tracks = [
+        tracker.step(f / KITTI_FRAME_RATE, boxes.take(order[bounds[f] : bounds[f + 1]]))
+        for f in range(n_frames)
+    ]
+    offline = tracker.config.offline
+    if offline.enabled:
+        from easypoly.offline import postprocess
+
+        times = np.arange(n_frames) / KITTI_FRAME_RATE
+        tracks = postprocess(tracks, times, offline.params(tracker.config.classes))
+    if box2d not in BOX2D_MODES:
+        raise ValueError(f"box2d must be one of {', '.join(BOX2D_MODES)}, got {box2d!r}")
+    det_bbox = None
+    if box2d == "detection":
+        bbox_rows = detections.bbox[
+            np.isin(detections.obj_type, list(CLASS_TO_KITTI_TYPE.values()))
+        ]
+        det_bbox = _detection_boxes(tracks, bbox_rows[order], bounds, calib)
+    out = [
+        tracks_to_objects(f, r.boxes, r.ids, calib, bbox=None if det_bbox is None else det_bbox[f])
+        for f, r in enumerate(tracks)
+        if len(r)
+    ]
     return KittiObjects.concat(out)
+
+
+def _detection_boxes(tracks, bbox_rows: np.ndarray, bounds: np.ndarray, calib) -> list:
+    """Per frame, the (N, 4) 2D box of the detection last matched to each output track
+    (``bbox_rows``: the detections' boxes in frame order, frame f at ``bounds[f]:bounds[f+1]``);
+    projected where the tracker gives no detection index."""
+    last: dict[int, np.ndarray] = {}
+    out = []
+    for f, r in enumerate(tracks):
+        location, dimensions, rotation_y = ground_to_camera(
+            r.boxes.center, r.boxes.size, r.boxes.yaw
+        )
+        bbox, _ = project_to_image(location, dimensions, rotation_y, calib.P2, KITTI_IMAGE_SIZE)
+        if r.detection is not None:
+            for i, (track_id, det) in enumerate(
+                zip(r.ids.tolist(), r.detection.tolist(), strict=True)
+            ):
+                if det >= 0:
+                    last[track_id] = bbox_rows[bounds[f] + det]
+                if track_id in last:
+                    bbox[i] = last[track_id]
+        out.append(bbox)
+    return out
 
 
 @dataclass(frozen=True)
@@ -136,30 +198,53 @@ class TrackRun:
         return self.frames / self.seconds if self.seconds > 0 else float("inf")
 
 
+class SplitInputs(list):
+    """What :func:`load_split_inputs` returns: a list of (sequence, n_frames, detections,
+    calibration), plus ``score_scale`` (:class:`ScoreScale`), how the scores were read."""
+
+    score_scale: ScoreScale
+
+
 def load_split_inputs(
     detections_dir: str | os.PathLike[str],
     seqmap_path: str | os.PathLike[str],
     calib_dir: str | os.PathLike[str],
-) -> list[tuple[str, int, KittiObjects, KittiCalibration]]:
-    """(sequence, n_frames, detections, calibration) for every sequence of the seqmap."""
-    out = []
-    for seq, n_frames in read_seqmap(seqmap_path):
+    score: str = "auto",
+) -> SplitInputs:
+    """(sequence, n_frames, detections, calibration) for every sequence of the seqmap.
+
+    ``score``: the detection score scale (:data:`easypoly.datasets.kitti.files.SCORE_CHOICES`),
+    decided once over all sequences and classes (:func:`read_detection_split`).
+    """
+    seqmap = read_seqmap(seqmap_path)
+    calibs = {}
+    for seq, _ in seqmap:
         calib_path = Path(calib_dir) / f"{seq}.txt"
         if not calib_path.is_file():
             raise InputError(f"{calib_path}: calibration of sequence {seq} is missing")
-        out.append((seq, n_frames, read_detection_dir(detections_dir, seq), read_calib(calib_path)))
+        calibs[seq] = read_calib(calib_path)
+    detections, scale = read_detection_split(detections_dir, [s for s, _ in seqmap], score=score)
+    out = SplitInputs((seq, n, detections[seq], calibs[seq]) for seq, n in seqmap)
+    out.score_scale = scale
     return out
 
 
 def track_split(
-    config, inputs, out_dir: str | os.PathLike[str] | None, scores: str = "frame"
+    config,
+    inputs,
+    out_dir: str | os.PathLike[str] | None,
+    scores: str = "frame",
+    box2d: str = "projected",
 ) -> tuple[dict, TrackRun]:
     """Track every sequence of ``inputs`` (see :func:`load_split_inputs`) with a fresh tracker.
 
     ``scores``: ``"frame"`` keeps the tracker's score of each frame (what an online user
     sees); ``"track"`` gives every row its track's mean (:func:`track_level_scores`; offline,
-    after the sequence). Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns
-    ({seq: rows}, TrackRun); TrackRun.seconds counts tracking only (no file I/O).
+    after the sequence; with ``config.offline.enabled``: the mean of the post-processed scores,
+    already one per track unless ``offline.rescore.mode`` is none, made exact in binary).
+    ``box2d``: the 2D boxes written (:data:`BOX2D_MODES`, see :func:`track_sequence`).
+    Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns ({seq: rows}, TrackRun);
+    TrackRun.seconds counts tracking (offline post-processing included), no file I/O.
     """
     from easypoly.tracker import Tracker
 
@@ -169,7 +254,7 @@ def track_split(
     results, seconds, frames = {}, 0.0, 0
     for seq, n_frames, detections, calib in inputs:
         t0 = time.perf_counter()
-        results[seq] = track_sequence(tracker, detections, n_frames, calib)
+        results[seq] = track_sequence(tracker, detections, n_frames, calib, box2d)
         seconds += time.perf_counter() - t0
         frames += n_frames
         if scores == "track":

@@ -3,13 +3,16 @@
 The dataroot holds the 13 tables the nuScenes devkit loads (``<dataroot>/<version>/*.json``),
 ``<dataroot>/<version>/splits.json`` with the custom split, and a small map PNG (never read by
 the tracking evaluation, but the devkit requires the file). Only LIDAR_TOP key-frame
-``sample_data`` records exist (no sweeps, images or point clouds).
+``sample_data`` records exist (no sweeps, images or point clouds). Worlds not drawn by the
+simulator (converted real data) may name their scenes, give scenes fewer key frames than the
+world's T, another key-frame interval and per-frame box heights (:func:`write_dataroot`).
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +25,7 @@ from easypoly.io_utils import atomic_write_bytes, atomic_write_json
 MAP_FILE = "maps/synth_semantic_prior.png"
 _VISIBILITY = (("1", "v0-40"), ("2", "v40-60"), ("3", "v60-80"), ("4", "v80-100"))
 _START_US = 1_533_000_000_000_000
+_SCENE_STRIDE_US = 100_000_000  # scene start timestamps are a multiple of this apart
 DECIMALS = 4  # metres and m/s are written to 0.1 mm (mm/s)
 ROT_DECIMALS = 8
 
@@ -52,11 +56,30 @@ def _png(width: int, height: int) -> bytes:
 
 
 def write_dataroot(
-    world: WorldTruth, dataroot: Path, version: str, split: str, seed: int
+    world: WorldTruth,
+    dataroot: Path,
+    version: str,
+    split: str,
+    seed: int,
+    *,
+    scene_names: Sequence[str] | None = None,
+    scene_samples: np.ndarray | None = None,
+    key_dt: float = KEY_DT,
+    z: np.ndarray | None = None,
+    source: str = "synthetic",
 ) -> tuple[list[str], list[str]]:
-    """Write the tables; return (scene names, sample tokens in scene-major time order)."""
+    """Write the tables; return (scene names, sample tokens indexed ``scene * T + key frame``).
+
+    Optional: ``scene_names`` (S,) (default ``scene-synth-0000``, ...); ``scene_samples`` (S,)
+    key frames of each scene, at most T (default T; the frames beyond are not written and their
+    tokens are ``""``); ``key_dt`` s between key frames; ``z`` (N, T) box-centre heights per
+    frame (m) instead of ``world.z`` (N,); ``source`` names the data in the descriptions.
+    """
     rng = np.random.default_rng([seed, 3])
     S, T = world.n_scenes, world.n_samples
+    n_samples = [T] * S if scene_samples is None else [int(n) for n in scene_samples]
+    if len(n_samples) != S or not all(1 <= n <= T for n in n_samples):
+        raise ValueError(f"scene_samples must be {S} counts in [1, {T}], got {n_samples}")
     table_dir = dataroot / version
     (dataroot / "maps").mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(dataroot / MAP_FILE, _png(16, 16))
@@ -64,11 +87,11 @@ def write_dataroot(
     category_tokens = _tokens(rng, len(CATEGORIES))
     attribute_tokens = _tokens(rng, len(ATTRIBUTES))
     category = [
-        {"token": tok, "name": c[0], "description": f"synthetic {c[0]}", "index": i}
+        {"token": tok, "name": c[0], "description": f"{source} {c[0]}", "index": i}
         for i, (tok, c) in enumerate(zip(category_tokens, CATEGORIES, strict=True))
     ]
     attribute = [
-        {"token": tok, "name": name, "description": f"synthetic {name}"}
+        {"token": tok, "name": name, "description": f"{source} {name}"}
         for tok, name in zip(attribute_tokens, ATTRIBUTES, strict=True)
     ]
     visibility = [
@@ -84,7 +107,9 @@ def write_dataroot(
     sample_tokens = _tokens(rng, S * T)
     sd_tokens = _tokens(rng, S * T)
     pose_tokens = _tokens(rng, S * T)
-    names = [f"scene-synth-{i:04d}" for i in range(S)]
+    names = [f"scene-synth-{i:04d}" for i in range(S)] if scene_names is None else list(scene_names)
+    if len(names) != S:
+        raise ValueError(f"scene_names must hold {S} names, got {len(names)}")
     log = [
         {
             "token": log_tokens[i],
@@ -114,12 +139,10 @@ def write_dataroot(
         }
     ]
 
+    key_us = round(key_dt * 1e6)
+    stride = _SCENE_STRIDE_US * -(-(T * key_us) // _SCENE_STRIDE_US)
     timestamps = (
-        (
-            _START_US
-            + np.arange(S)[:, None] * 100_000_000
-            + np.arange(T)[None, :] * int(KEY_DT * 1e6)
-        )
+        (_START_US + np.arange(S)[:, None] * stride + np.arange(T)[None, :] * key_us)
         .reshape(-1)
         .tolist()
     )
@@ -128,22 +151,23 @@ def write_dataroot(
     ego_t = ego_t.round(DECIMALS).tolist()
     scene, sample, sample_data, ego_pose = [], [], [], []
     for i in range(S):
-        base = i * T
+        base, n = i * T, n_samples[i]
+        sample_tokens[base + n : base + T] = [""] * (T - n)
         scene.append(
             {
                 "token": scene_tokens[i],
                 "log_token": log_tokens[i],
-                "nbr_samples": T,
+                "nbr_samples": n,
                 "first_sample_token": sample_tokens[base],
-                "last_sample_token": sample_tokens[base + T - 1],
+                "last_sample_token": sample_tokens[base + n - 1],
                 "name": names[i],
-                "description": "synthetic scene",
+                "description": f"{source} scene",
             }
         )
-        for j in range(T):
+        for j in range(n):
             k = base + j
             prev = sample_tokens[k - 1] if j > 0 else ""
-            nxt = sample_tokens[k + 1] if j < T - 1 else ""
+            nxt = sample_tokens[k + 1] if j < n - 1 else ""
             sample.append(
                 {
                     "token": sample_tokens[k],
@@ -166,7 +190,7 @@ def write_dataroot(
                     "width": 0,
                     "filename": f"samples/LIDAR_TOP/{names[i]}__LIDAR_TOP__{timestamps[k]}.pcd.bin",
                     "prev": sd_tokens[k - 1] if j > 0 else "",
-                    "next": sd_tokens[k + 1] if j < T - 1 else "",
+                    "next": sd_tokens[k + 1] if j < n - 1 else "",
                 }
             )
             ego_pose.append(
@@ -180,6 +204,8 @@ def write_dataroot(
 
     # Instances and annotations (object-major, time-ordered within an object).
     obj, frame = np.nonzero(world.present)
+    if np.any(frame >= np.array(n_samples)[world.scene[obj]]):
+        raise ValueError("objects present at key frames beyond the end of their scene")
     n_ann = len(obj)
     ann_tokens = _tokens(rng, n_ann)
     objects = np.unique(obj)
@@ -189,7 +215,8 @@ def write_dataroot(
     same_next = np.zeros(n_ann, bool)
     same_next[:-1] = obj[:-1] == obj[1:]
     sample_idx = (world.scene[obj] * T + frame).tolist()
-    xyz = np.concatenate([world.xy[obj, frame], world.z[obj][:, None]], axis=1)
+    height = world.z[obj] if z is None else z[obj, frame]
+    xyz = np.concatenate([world.xy[obj, frame], height[:, None]], axis=1)
     xyz = xyz.round(DECIMALS).tolist()
     size = world.size[obj].round(DECIMALS).tolist()
     rot = quaternion_from_yaw(world.yaw[obj, frame]).round(ROT_DECIMALS).tolist()
@@ -251,7 +278,10 @@ def write_dataroot(
 
 
 def write_detections(dets: SimDetections, sample_tokens: list[str], path: Path, meta: dict) -> None:
-    """Write ``dets`` as a nuScenes detection submission covering every sample."""
+    """Write ``dets`` as a nuScenes detection submission covering every sample.
+
+    ``sample_tokens`` as :func:`write_dataroot` returns them (``""`` for unwritten samples).
+    """
     rot = quaternion_from_yaw(dets.yaw).round(ROT_DECIMALS).tolist()
     center = dets.center.round(DECIMALS).tolist()
     size = dets.size.round(DECIMALS).tolist()
@@ -259,7 +289,9 @@ def write_detections(dets: SimDetections, sample_tokens: list[str], path: Path, 
     score = dets.score.tolist()
     names = [DETECTION_NAMES[i] for i in dets.label.tolist()]
     attrs = [ATTRIBUTES[i] if i >= 0 else "" for i in dets.attribute.tolist()]
-    results: dict[str, list[dict]] = {tok: [] for tok in sample_tokens}
+    results: dict[str, list[dict]] = {tok: [] for tok in sample_tokens if tok}
+    if not all(sample_tokens[s] for s in np.unique(dets.sample).tolist()):
+        raise ValueError("detections on key frames beyond the end of their scene")
     for i, s in enumerate(dets.sample.tolist()):
         results[sample_tokens[s]].append(
             {

@@ -1,0 +1,124 @@
+"""The development conditions the presets are chosen and reported on, and a runner that tracks
+and scores a configuration on one of them.
+
+A condition is a nuScenes-format split with a detection file and the configuration changes the
+data needs (none so far):
+
+- ``kitti-clean``, ``kitti-hard``, ``kitti-model``: real KITTI trajectories converted by
+  ``easypoly kitti to-nuscenes`` (2 Hz key frames, 20 s scenes, a world frame from ego poses
+  estimated from the labels, detector-like velocities): PointRCNN's own detections, the same
+  perturbed (localisation noise, misses, duplicates, clutter, score noise), and detections
+  simulated from the ground truth by the built-in detector model;
+- ``synth``: the built-in synthetic world (``easypoly simulate``, default detector).
+
+``part="train"`` gives the KITTI train sequences (``splits/train.seqmap``) and synthetic seed 10;
+``part="val"`` the KITTI val sequences and synthetic seed 0. Tune on train only.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from easypoly.commands.track import scene_inputs
+from easypoly.config import load_config
+from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
+from easypoly.eval.nuscenes_fast import metrics_from_prepared
+from easypoly.eval.nuscenes_fast_data import Prepared, prepare
+from easypoly.pipeline.executors import run_scenes
+from easypoly.pipeline.scene import assign_global_ids
+
+KITTI_LEVELS = ("clean", "hard", "model")
+#: synthetic world seed and scene count per part
+SYNTH = {"train": (10, 30), "val": (0, 30)}
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One development condition: where its split and detections are, and the config changes
+    (dotted overrides) its data needs."""
+
+    name: str
+    dataroot: Path
+    version: str
+    split: str
+    detections: Path
+    overrides: dict = field(default_factory=dict)
+
+
+def kitti_conditions(
+    data: Path, cache: Path, part: str, levels: tuple[str, ...] = KITTI_LEVELS, seed: int = 0
+) -> list[Condition]:
+    """The KITTI-derived conditions of ``part`` ("train" / "val"), converted into ``cache`` once."""
+    from easypoly.datasets.kitti.nuscenes_export import VERSION, export_benchmark
+
+    out = cache / f"kitti-{part}"
+    split = f"kitti_{part}"
+    missing = [lv for lv in levels if not (out / f"detections_{lv}.json").is_file()]
+    if missing or not (out / VERSION / "sample.json").is_file():
+        export_benchmark(
+            data / "label_02",
+            data / "splits" / f"{part}.seqmap",
+            out,
+            detections_dir=data / "detections" / "pointrcnn",
+            levels=tuple(levels),
+            seed=seed,
+            split=split,
+        )
+    return [
+        Condition(
+            f"kitti-{lv}",
+            out,
+            VERSION,
+            split,
+            out / f"detections_{lv}.json",
+        )
+        for lv in levels
+    ]
+
+
+def synth_condition(cache: Path, part: str) -> Condition:
+    """The synthetic world of ``part``, simulated into ``cache`` once."""
+    from easypoly.datasets.sim import DEFAULT_SPLIT, DEFAULT_VERSION, simulate_world
+
+    seed, scenes = SYNTH[part]
+    out = cache / f"synth-{part}"
+    if not (out / "detections.json").is_file():
+        simulate_world(out, scenes=scenes, seed=seed)
+    return Condition("synth", out, DEFAULT_VERSION, DEFAULT_SPLIT, out / "detections.json")
+
+
+def conditions(
+    data: Path | None, cache: Path, part: str, names: tuple[str, ...] | None = None
+) -> list[Condition]:
+    """Every condition of ``part`` (KITTI ones only where ``data`` is given), or ``names``."""
+    out = [synth_condition(cache, part)]
+    if data is not None:
+        out = kitti_conditions(data, cache, part) + out
+    return [c for c in out if names is None or c.name in names]
+
+
+class Runner:
+    """Tracks a configuration on one condition and scores it with the fast evaluator; the
+    split and detections are read once."""
+
+    def __init__(self, condition: Condition) -> None:
+        self.condition = condition
+        self.split = load_split(condition.dataroot, condition.version, condition.split)
+        self.scenes = scene_inputs(self.split, read_detections(condition.detections, self.split))
+        self._tmp = tempfile.TemporaryDirectory(prefix=f"easypoly-{condition.name}-")
+
+    def prepared(self, preset: str, overrides: dict | None = None) -> Prepared:
+        """Track with ``preset`` + the condition's and the given overrides; the evaluator's
+        prepared boxes (for :func:`easypoly.eval.bootstrap.paired_bootstrap`)."""
+        c = self.condition
+        config = load_config(preset, {**c.overrides, **(overrides or {})})
+        tracks = assign_global_ids(run_scenes(config, self.scenes, engine="serial"))
+        path = Path(self._tmp.name) / "tracks.json"
+        write_submission(path, self.split, tracks)
+        return prepare(c.dataroot, c.version, c.split, path)
+
+    def summary(self, preset: str, overrides: dict | None = None) -> dict:
+        """The metrics summary (AMOTA, per-class ``label_metrics``, ...) of one configuration."""
+        return metrics_from_prepared(self.prepared(preset, overrides))[0]
