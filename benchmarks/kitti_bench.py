@@ -25,6 +25,7 @@ from easypoly.datasets.kitti import CLASS_TO_KITTI_TYPE, read_labels, read_resul
 from easypoly.datasets.kitti.run import (
     BOX2D_MODES,
     SCORE_MODES,
+    SCORE_OUTPUTS,
     confident_tracks,
     load_split_inputs,
     track_split,
@@ -47,11 +48,11 @@ def load_split(data: Path, seqmap_path: str, score: str = "auto") -> tuple[list,
 
 
 def train_thresholds(
-    config, data: Path, score: str = "auto", box2d: str = "projected"
+    config, data: Path, score: str = "auto", box2d: str = "projected", score_out: str = "tracker"
 ) -> dict[str, float]:
     """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
     inputs, seqmap, labels = load_split(data, "splits/train.seqmap", score)
-    results, _ = track_split(config, inputs, None, scores="track", box2d=box2d)
+    results, _ = track_split(config, inputs, None, scores="track", box2d=box2d, score_out=score_out)
     return {
         CLASS_TO_KITTI_TYPE[c]: evaluate_class(labels, results, seqmap, c, 0.25)["score_threshold"]
         for c in HOTA_CLASSES
@@ -75,6 +76,12 @@ def main() -> int:
         choices=BOX2D_MODES,
         help="result 2D boxes (as easypoly kitti track; detection for the ab3dmot preset)",
     )
+    parser.add_argument(
+        "--score-out",
+        default="tracker",
+        choices=SCORE_OUTPUTS,
+        help="scale of the written scores (as easypoly kitti track)",
+    )
     parser.add_argument("--repeat", type=int, default=3, help="timed runs (the best is kept)")
     parser.add_argument("--out", default=None, help="write the figures as JSON here")
     args = parser.parse_args()
@@ -92,7 +99,9 @@ def main() -> int:
     for scores in SCORE_MODES:
         # evaluate what a user gets: the result files as written
         with tempfile.TemporaryDirectory() as tmp:
-            track_split(config, inputs, tmp, scores=scores, box2d=args.box2d)
+            track_split(
+                config, inputs, tmp, scores=scores, box2d=args.box2d, score_out=args.score_out
+            )
             results = {s: read_results(Path(tmp) / f"{s}.txt") for s, _ in seqmap}
         start = time.perf_counter()
         mot[scores] = {
@@ -102,7 +111,7 @@ def main() -> int:
         eval_s = time.perf_counter() - start
     # HOTA takes every box as given (no score ranking): as written, and on the tracks above
     # the best-MOTA score threshold of the train split (track scores; never picked on val)
-    min_score = train_thresholds(config, data, args.score_scale, args.box2d)
+    min_score = train_thresholds(config, data, args.score_scale, args.box2d, args.score_out)
     confident = {s: confident_tracks(r, min_score) for s, r in results.items()}
     hota = {
         "all tracks": {c: evaluate_sequences(labels, results, seqmap, c) for c in HOTA_CLASSES},
@@ -113,6 +122,9 @@ def main() -> int:
     summary = {
         "seqmap": args.seqmap,
         "config": args.config,
+        "score_scale": args.score_scale,
+        "box2d": args.box2d,
+        "score_out": args.score_out,
         "frames": best.frames,
         "tracking_seconds": best.seconds,
         "fps": best.fps,

@@ -147,12 +147,17 @@ AB3DMOT_LIKE = {  # its life-cycle: max_age 2, min_hits 3, output the detection 
 }  # fmt: skip
 
 
-def preset_params(cls: str) -> dict:
-    """The current kitti preset's values for class ``cls`` as trial parameters of :func:`sample`."""
+def preset_params(cls: str) -> dict | None:
+    """The current kitti preset's values for class ``cls`` as trial parameters of :func:`sample`;
+    None when they lie outside this search space (e.g. the cross-validated preset's ``cv_box``
+    with fixed noise, see ``benchmarks/kitti_cv.py``)."""
     config = load_config("kitti")
     motion, assoc, life = config.motion, config.association, config.lifecycle
     model = motion.model.get(cls)
     noise = motion.params.get(cls)
+    needed = ("pos_std", "yaw_std", "init_vel_std_unknown", *MODEL_NOISE.get(model, ("?",)))
+    if not all(k in noise for k in needed):
+        return None
     threshold2 = assoc.stage2.threshold.get(cls)
 
     params = {
@@ -232,7 +237,7 @@ def tune_class(
         load_if_exists=True,
     )
     if not study.trials:
-        for params in [preset_params(cls), START, AB3DMOT_LIKE, *warm]:
+        for params in [p for p in (preset_params(cls), START, AB3DMOT_LIKE, *warm) if p]:
             study.enqueue_trial({**START, **params}, skip_if_exists=True)
     study.optimize(objective, n_trials=trials, timeout=timeout)
     t = study.best_trial
@@ -298,7 +303,8 @@ def merge(classes, inputs, labels, seqmap, out_dir: Path, trials_note: str, min_
         print(f"{cls}: train gain {gain:.2f} (jackknife SE {se:.2f})", flush=True)
         overrides = best[cls]["overrides"]
         if not adopted[cls]["adopted"]:  # the preset's values; its NMS as it acts now
-            nms = preset_params(cls)["nms"]
+            nms_config = load_config("kitti").preprocess.nms
+            nms = nms_config.threshold.get(cls) if nms_config.enabled else 1.0
             overrides = {"preprocess.nms.threshold": {cls: nms}}
         for key, value in overrides.items():
             if isinstance(value, dict):

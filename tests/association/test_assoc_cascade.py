@@ -167,7 +167,7 @@ def test_associate_with_config_kwargs():
     trk = np.array([box(0.2, 0.1), box(20.5, 0.3), box(62.5, 0.0, w=0.5, length=0.5)])
     kw = cfg.association.kwargs("car")
     assert kw["matcher"] == "dto" and kw["metric"] == "a_giou_3d"
-    assert kw["threshold"] == 1.36  # easypoly.yaml: Fast-Poly's car threshold 1.21, tuned + 0.146
+    assert kw["threshold"] == 1.235  # easypoly.yaml: Fast-Poly's car threshold 1.21, tuned + 0.025
     res = associate(det, trk, backend="numpy", **kw)
     assert pairs(res.merged) == [(0, 0), (1, 1)]
     assert res.merged.unmatched_dets.tolist() == [2, 3] and res.merged.unmatched_trks.tolist() == [

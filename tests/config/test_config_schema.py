@@ -172,16 +172,25 @@ def test_ablation_chain_ends_at_easypoly():
     assert os_.association.matcher == "hungarian" and plus_dto.association.matcher == "dto"
     assert plus_dto.filter == os_.filter and plus_dmm.filter.dmm.enabled
     assert plus_dmm.lifecycle == os_.lifecycle
-    # easypoly = that chain plus its tuned free parameters
+    # easypoly = that chain plus its tuned free parameters and its additions
     easy, base = load_config("easypoly"), os_
     free = easy.model_copy(
         update={
             "motion": easy.motion.model_copy(update={"params": base.motion.params}),
             "association": easy.association.model_copy(
-                update={"stage1": base.association.stage1, "stage2": base.association.stage2}
+                update={
+                    "stage1": base.association.stage1,
+                    "stage2": base.association.stage2,
+                    "low_score": base.association.low_score,
+                }
             ),
             "lifecycle": easy.lifecycle.model_copy(
-                update={"death": base.lifecycle.death, "punish_num": base.lifecycle.punish_num}
+                update={
+                    "death": base.lifecycle.death,
+                    "punish_num": base.lifecycle.punish_num,
+                    "score_update": base.lifecycle.score_update,
+                    "hits_tau": base.lifecycle.hits_tau,
+                }
             ),
             "filter": easy.filter.model_copy(
                 update={
@@ -189,6 +198,7 @@ def test_ablation_chain_ends_at_easypoly():
                         update={
                             "scale_min": plus_lm.filter.dmm.scale_min,
                             "scale_max": plus_lm.filter.dmm.scale_max,
+                            "weight_floor": plus_lm.filter.dmm.weight_floor,
                         }
                     )
                 }
@@ -350,7 +360,7 @@ def test_components_from_config():
     bike = make_model(*c.motion.model_kwargs("bicycle")[:1], **c.motion.model_kwargs("bicycle")[1])
     assert (bike.wheelbase_ratio, bike.rear_ratio) == (0.6, 0.3)
     p = c.lifecycle.params("pedestrian")
-    assert (p.max_age, p.decay, p.death_threshold) == (20, 0.18, 0.036)
+    assert (p.max_age, p.decay, p.death_threshold) == (20, 0.18, 0.14)
     c = load_config(
         "fastpoly", {"motion.params.car": {"jerk_std": 3.0}, "motion.params.default.pos_std": 0.7}
     )
@@ -388,8 +398,10 @@ def test_builders_mirror_components():
     )
     tf = c.filter.track_filter(c.motion.build("car"))
     clamp = AdaptiveNoise(scale_min=c.filter.dmm.scale_min, scale_max=c.filter.dmm.scale_max)
-    assert tf.confidence_weighting and tf.adaptive == clamp and tf.flip_heading
-    assert tf.model.name == "ctra"
+    # the paper builds on Fast-Poly's filter: no heading flip, fixed noise; DMM on top
+    assert tf.confidence_weighting and tf.adaptive == clamp and not tf.flip_heading
+    assert tf.weight_floor == 0.75 and tf.model.name == "ctra"
+    assert dict(tf.model.r_fixed) == {"pos": 3.5, "vel": 3.5, "yaw": 3.5}
     off = load_config("fastpoly").filter.track_filter(c.motion.build("car"))
     assert not off.confidence_weighting and off.adaptive is None
     only_weights = load_config("easypoly", {"filter.dmm.adaptive_noise": False})

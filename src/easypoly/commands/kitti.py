@@ -30,7 +30,7 @@ import sys
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the ``track``, ``eval`` and ``to-nuscenes`` sub-commands."""
-    from easypoly.datasets.kitti.run import BOX2D_MODES, SCORE_MODES
+    from easypoly.datasets.kitti.run import BOX2D_MODES, SCORE_MODES, SCORE_OUTPUTS
 
     sub = parser.add_subparsers(dest="kitti_command", required=True, metavar="SUBCOMMAND")
     track = sub.add_parser("track", help="track KITTI detections", description=__doc__)
@@ -61,6 +61,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="projected",
         help="2D boxes: projected from the 3D boxes (default), or the 2D box of the detection "
         "last matched to each track (AB3DMOT's result files)",
+    )
+    track.add_argument(
+        "--score-out",
+        choices=SCORE_OUTPUTS,
+        default="tracker",
+        help="scale of the written scores: the tracker's (default, probabilities), or the "
+        "detector's (the sigmoid undone where --score-scale applied it: PointRCNN's logits, "
+        "as AB3DMOT writes them); row by row, so the frame column stays online",
     )
     track.add_argument(
         "--score-scale",
@@ -206,7 +214,9 @@ def _track(args: argparse.Namespace) -> int:
     for warning in caught:
         print(f"easypoly kitti track: warning: {warning.message}", file=sys.stderr)
     out = Path(args.out)
-    _, run_info = track_split(config, inputs, out, scores=args.scores, box2d=args.box2d)
+    _, run_info = track_split(
+        config, inputs, out, scores=args.scores, box2d=args.box2d, score_out=args.score_out
+    )
     save_config(config, out / "config.yaml")
     if not args.quiet:
         print(

@@ -19,7 +19,13 @@ from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.eval.nuscenes_fast import metrics_from_prepared
 from easypoly.eval.nuscenes_fast_data import BoxTable, Prepared
 
-__all__ = ["PairedBootstrap", "paired_bootstrap", "resample_scenes"]
+__all__ = [
+    "PairedBootstrap",
+    "draw_amota",
+    "paired_bootstrap",
+    "resample_scenes",
+    "scene_draws",
+]
 
 
 def _scene_rows(table: BoxTable, first_frame: np.ndarray) -> list[np.ndarray]:
@@ -107,33 +113,53 @@ class PairedBootstrap:
         return self.b - self.a
 
 
+def scene_draws(prepared: Prepared, n: int = 200, seed: int = 0) -> np.ndarray:
+    """(n, S) scene indices: ``n`` draws with replacement of the S scenes of ``prepared``'s
+    split. The same split and ``seed`` give the same draws, so trackers scored on them
+    separately (:func:`draw_amota`) are paired."""
+    n_scenes = _SceneIndex(prepared).n_scenes
+    return np.random.default_rng(seed).integers(0, n_scenes, (n, n_scenes))
+
+
+def draw_amota(prepared: Prepared, draws: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """AMOTA of ``prepared`` on each draw of :func:`scene_draws`: (n,) overall and per class
+    (n,) each (NaN where a draw holds no ground truth of the class)."""
+    index = _SceneIndex(prepared)
+    overall = np.empty(len(draws))
+    per_class = {c: np.full(len(draws), np.nan) for c in NUSCENES_TRACKING_CLASSES}
+    for k, scenes in enumerate(draws):
+        overall[k], classes = _amota(resample_scenes(prepared, scenes, index))
+        for c, value in classes.items():
+            per_class[c][k] = value
+    return overall, per_class
+
+
 def paired_bootstrap(
-    a: Prepared, b: Prepared, n: int = 200, seed: int = 0, level: float = 0.95
+    a: Prepared,
+    b: Prepared,
+    n: int = 200,
+    seed: int = 0,
+    level: float = 0.95,
+    a_draws: tuple[np.ndarray, dict[str, np.ndarray]] | None = None,
 ) -> PairedBootstrap:
     """Paired scene bootstrap of ``AMOTA(b) - AMOTA(a)`` (same split, same ground truth):
     ``n`` draws of the scenes with replacement (seeded), percentile interval at ``level``.
-    Classes whose AMOTA is NaN in a draw (no ground truth drawn) are skipped in that draw."""
+    ``a_draws``: ``draw_amota(a, scene_draws(a, n, seed))`` when already computed (one
+    baseline against many trackers). Classes without ground truth in a draw are skipped in it."""
     if a.frames.tokens != b.frames.tokens:
         raise ValueError("paired bootstrap needs both results prepared on the same split")
-    ia, ib = _SceneIndex(a), _SceneIndex(b)
-    rng = np.random.default_rng(seed)
+    draws = scene_draws(a, n, seed)
     full_a, cls_a = _amota(a)
     full_b, cls_b = _amota(b)
-    draws = np.empty(n)
-    cls_draws = {c: [] for c in NUSCENES_TRACKING_CLASSES}
-    for k in range(n):
-        scenes = rng.integers(0, ia.n_scenes, ia.n_scenes)
-        da, ca = _amota(resample_scenes(a, scenes, ia))
-        db, cb = _amota(resample_scenes(b, scenes, ib))
-        draws[k] = db - da
-        for c in cls_draws:
-            if np.isfinite(ca[c]) and np.isfinite(cb[c]):
-                cls_draws[c].append(cb[c] - ca[c])
+    da, ca = draw_amota(a, draws) if a_draws is None else a_draws
+    db, cb = draw_amota(b, draws)
     tail = 100 * (1 - level) / 2
-    low, high = np.percentile(draws, [tail, 100 - tail])
+    low, high = np.percentile(db - da, [tail, 100 - tail])
     per_class = {}
-    for c, values in cls_draws.items():
-        if np.isfinite(cls_a[c]) and values:
-            lo, hi = np.percentile(values, [tail, 100 - tail])
+    for c in NUSCENES_TRACKING_CLASSES:
+        diff = cb[c] - ca[c]
+        diff = diff[np.isfinite(diff)]
+        if np.isfinite(cls_a[c]) and diff.size:
+            lo, hi = np.percentile(diff, [tail, 100 - tail])
             per_class[c] = (cls_a[c], cls_b[c], float(lo), float(hi))
-    return PairedBootstrap(full_a, full_b, float(low), float(high), level, draws, per_class)
+    return PairedBootstrap(full_a, full_b, float(low), float(high), level, db - da, per_class)

@@ -1,22 +1,46 @@
 # Easy-Poly (the paper): Fast-Poly plus DTO association, DMM filtering and the life-cycle
-# adjustment (LM). Switch a module off for the ablation with
-#   association.matcher: hungarian   (no DTO)
-#   filter.dmm.enabled: false        (no DMM)
-#   or build "fastpoly" + the wanted pieces instead (no LM: leave out easypoly_lm).
-# benchmarks/nuscenes_compare.py builds the paper's ablation down from this preset.
+# adjustment (LM), with the parameters the paper leaves free chosen for robustness and three
+# additions beyond the paper. The ablation (benchmarks/robust_compare.py --tables ablation)
+# builds it up from fastpoly: + DTO, + DMM, + LM (easypoly_lm), + free parameters, + additions.
+#
+# Free parameters and additions were chosen with benchmarks/robust_tune.py on TRAIN data only:
+# the KITTI train sequences as nuScenes-format levels clean / hard / model (easypoly kitti
+# to-nuscenes) and the synthetic training world (seed 10, 30 scenes), one objective over all
+# four (mean + minimum of the ground-truth-weighted per-class AMOTA gains over fastpoly), 394
+# trials (runs: seed 2, benchmarks/results/robust_tune.json); the values below are the medians
+# of the ten best trials (rounded), a centre of the good region rather than its luckiest point.
 base: [fastpoly, easypoly_lm]
 
 preprocess:
   nms:
-    threshold: 0.08                         # every class
+    threshold: 0.08                         # every class (paper)
     scale: {default: 1.0, bicycle: 1.4, pedestrian: 1.1}   # Scale-NMS on bicycle, pedestrian
+
+motion:
+  # Free: Fast-Poly's fixed noise with Q x 0.78 and R x 3.5 (smoother tracks).
+  params:
+    bus: &ctra_noise
+      q_fixed: {pos: 0.78, vel: 0.78, acc: 0.78, yaw: 0.78, turn: 0.78}
+      r_fixed: {pos: 3.5, vel: 3.5, yaw: 3.5}
+    car: *ctra_noise
+    pedestrian: *ctra_noise
+    truck: *ctra_noise
+    bicycle:
+      q_fixed: {pos: 0.632, vel: 1.264, acc: 0.632, yaw: 0.316, turn: 0.158}
+      r_fixed: &bicycle_r {pos: 3.5, vel: 7.0, yaw: 1.75}
+    motorcycle:
+      q_fixed: {pos: 0.195, vel: 0.39, acc: 0.195, yaw: 0.0975, turn: 0.0488}
+      r_fixed: *bicycle_r
+    trailer:
+      q_fixed: {pos: 0.0312, vel: 0.0624, acc: 0.0312, yaw: 0.0156, turn: 0.0312}
+      r_fixed: {pos: 0.0035, vel: 0.007, yaw: 0.00175}
 
 filter:
   dmm:
     enabled: true
     confidence_weighting: true
     adaptive_noise: true
-    r_decrease: 0.9                         # R x 0.9 when |residual| < r_low
+    r_decrease: 0.9                         # R x 0.9 when |residual| < r_low (paper)
     r_increase: 1.1                         # R x 1.1 when |residual| > r_high
     r_low: 1.0
     r_high: 5.0
@@ -24,34 +48,37 @@ filter:
     q_increase: 1.1                         # Q x 1.1 when speed > q_high (m/s)
     q_low: 1.0
     q_high: 10.0
-    # Free (the paper gives none): clamp of the accumulated R/Q scales. Tuned, see below.
-    scale_min: 0.04
-    scale_max: 4.9
+    scale_min: 0.3                          # free: clamp of the accumulated R / Q scales
+    scale_max: 1.4
+    # addition: the update weight is 0.75 + 0.25 x score, not the score itself (a weak
+    # detection still moves the track; the paper's w = score is weight_floor 0)
+    weight_floor: 0.75
 
 association:
   matcher: dto
-  # Free: the paper keeps the association of its baseline and gives no thresholds; tuned here
-  # (Fast-Poly's stage-1 thresholds + 0.146, stage 2 0.85).
+  # Free: Fast-Poly's stage-1 thresholds + 0.025; stage 2 at 0.6.
   stage1:
     threshold:
-      {bicycle: 1.77, bus: 1.31, car: 1.36, motorcycle: 1.75, pedestrian: 1.93, trailer: 1.31,
-       truck: 1.37}
+      {bicycle: 1.645, bus: 1.185, car: 1.235, motorcycle: 1.625, pedestrian: 1.805,
+       trailer: 1.185, truck: 1.245}
   stage2:
-    threshold: 0.85
-
-# Free parameters tuned with benchmarks/nuscenes_tune.py on simulated training worlds (seeds
-# 10-14, 10 scenes each, centerpoint profile; objective mean AMOTA - 1e-4 mean IDS; 130 Optuna
-# trials, best rounded), never on the seeds the README reports (0-2):
-# measurement noise of every motion model (R: position, velocity, heading std; the search's
-# process-noise value, jerk 1.46 instead of 2, is left out so that any model can be chosen per
-# class), death thresholds (Fast-Poly's x 0.356) and the output rule.
-motion:
-  params:
-    default: {pos_std: 1.0, vel_std: 0.7, yaw_std: 0.35}
+    threshold: 0.6
+  # addition: the detections under the score filter (down to 0.005) may continue unmatched
+  # tracks in a last stage (A-GIoU BEV cost <= 1.43); they never start tracks
+  low_score:
+    enabled: true
+    min_score: 0.005
+    threshold: 1.43
 
 lifecycle:
+  # Free: Fast-Poly's death thresholds x 1.4; unmatched tracks output for 1 frame; a matched
+  # track takes its detection's score (the count part of the score comes from hits_tau)
   death:
     threshold:
-      {bicycle: 0.014, bus: 0.028, car: 0.014, motorcycle: 0.014, pedestrian: 0.036,
-       trailer: 0.014, truck: 0.014}
-  punish_num: 5                             # unmatched tracks are output for up to 5 frames
+      {bicycle: 0.056, bus: 0.112, car: 0.056, motorcycle: 0.056, pedestrian: 0.14,
+       trailer: 0.056, truck: 0.056}
+  punish_num: 1
+  score_update: detection
+  # addition: output score x (1 - exp(-hits / 1.3)): tracks with one or two hits, most of
+  # them false positives, rank below established ones in AMOTA's threshold sweep
+  hits_tau: 1.3

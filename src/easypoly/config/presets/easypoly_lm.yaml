@@ -12,6 +12,12 @@ motion:
 lifecycle:
   max_age: 20
   score_predict:
+    # The paper's rates are Fast-Poly's "score_decay" list, which Fast-Poly subtracts in its
+    # "Minus" mode; read as multipliers (Fast-Poly's default "Normal" rule with the paper's
+    # values) they were better in every one of the ten best robust-tuning trials on the train
+    # data, where both readings were searched, and on the four train conditions at fastpoly's
+    # other settings (README, "Reading the paper"). The preset multiplies.
+    mode: multiply
     decay:
       {bicycle: 0.24, bus: 0.24, car: 0.26, motorcycle: 0.28, pedestrian: 0.18, trailer: 0.22,
        truck: 0.28}

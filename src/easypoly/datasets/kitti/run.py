@@ -36,6 +36,11 @@ SCORE_MODES = ("frame", "track")
 #: result-file 2D boxes: the projection of each written 3D box, or the 2D box of the detection
 #: last matched to its track (AB3DMOT's files: stale while the track is predicted)
 BOX2D_MODES = ("projected", "detection")
+#: result-file score scale: the tracker's own (probabilities), or the detector's, the sigmoid
+#: undone where the reader applied it (logits for PointRCNN, which AB3DMOT writes)
+SCORE_OUTPUTS = ("tracker", "detector")
+#: the logits written for ``"detector"`` lie within +-this (probabilities 0 and 1 have none)
+MAX_LOGIT = 36.0
 #: track-level scores are multiples of this, so that any number of copies sums exactly
 TRACK_SCORE_STEP = 2.0**-32
 
@@ -53,6 +58,19 @@ def track_level_scores(objects: KittiObjects) -> KittiObjects:
         return objects
     mean = _track_mean_scores(objects)
     return replace(objects, score=np.round(mean / TRACK_SCORE_STEP) * TRACK_SCORE_STEP)
+
+
+def detector_scale_scores(objects: KittiObjects, score_scale: ScoreScale | None) -> KittiObjects:
+    """Rows with their scores back in the detector's scale: the logit of each score where
+    ``score_scale`` says the reader mapped logits through the sigmoid (clipped to
+    +-:data:`MAX_LOGIT`), unchanged otherwise. Row by row, so it keeps a score column online.
+    """
+    if score_scale is None or score_scale.scale != "logit" or not len(objects.frame):
+        return objects
+    p = np.asarray(objects.score, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        logit = np.log(p) - np.log1p(-p)
+    return replace(objects, score=np.clip(np.nan_to_num(logit), -MAX_LOGIT, MAX_LOGIT))
 
 
 def _track_mean_scores(objects: KittiObjects) -> np.ndarray:
@@ -235,6 +253,7 @@ def track_split(
     out_dir: str | os.PathLike[str] | None,
     scores: str = "frame",
     box2d: str = "projected",
+    score_out: str = "tracker",
 ) -> tuple[dict, TrackRun]:
     """Track every sequence of ``inputs`` (see :func:`load_split_inputs`) with a fresh tracker.
 
@@ -243,13 +262,19 @@ def track_split(
     after the sequence; with ``config.offline.enabled``: the mean of the post-processed scores,
     already one per track unless ``offline.rescore.mode`` is none, made exact in binary).
     ``box2d``: the 2D boxes written (:data:`BOX2D_MODES`, see :func:`track_sequence`).
-    Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns ({seq: rows}, TrackRun);
-    TrackRun.seconds counts tracking (offline post-processing included), no file I/O.
+    ``score_out`` (:data:`SCORE_OUTPUTS`): ``"detector"`` writes each score in the detections'
+    own scale (:func:`detector_scale_scores` with ``inputs.score_scale``), before any
+    track-level averaging. Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns
+    ({seq: rows}, TrackRun); TrackRun.seconds counts tracking (offline post-processing
+    included), no file I/O.
     """
     from easypoly.tracker import Tracker
 
     if scores not in SCORE_MODES:
         raise ValueError(f"scores must be one of {', '.join(SCORE_MODES)}, got {scores!r}")
+    if score_out not in SCORE_OUTPUTS:
+        raise ValueError(f"score_out must be one of {', '.join(SCORE_OUTPUTS)}, got {score_out!r}")
+    scale = getattr(inputs, "score_scale", None) if score_out == "detector" else None
     tracker = Tracker(config)
     results, seconds, frames = {}, 0.0, 0
     for seq, n_frames, detections, calib in inputs:
@@ -257,6 +282,7 @@ def track_split(
         results[seq] = track_sequence(tracker, detections, n_frames, calib, box2d)
         seconds += time.perf_counter() - t0
         frames += n_frames
+        results[seq] = detector_scale_scores(results[seq], scale)
         if scores == "track":
             results[seq] = track_level_scores(results[seq])
         if out_dir is not None:
