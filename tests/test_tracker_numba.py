@@ -13,7 +13,7 @@ import numpy as np
 SCRIPT = """
 import pickle, sys
 sys.path.insert(0, {conftest_dir!r})
-from conftest import make_scene
+from scenes import make_scene
 from easypoly.config import load_config
 from easypoly.pipeline.scene import run_scene
 out = [run_scene(load_config(p), make_scene(f"s{{i}}", seed=i, frames=20, objects=10))

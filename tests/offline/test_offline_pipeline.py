@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import yaml
+from scenes import make_scene as shared_scene
 
-from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_ID
 from easypoly.cli import main
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
@@ -24,32 +22,10 @@ evaluate_fast = pytest.importorskip("easypoly.eval.nuscenes_fast").evaluate_fast
 OFFLINE = {"offline.enabled": True}
 
 
-def make_scene(name: str, seed: int, frames: int = 14, objects: int = 6) -> SceneInput:
-    """Cars and pedestrians moving straight with noise, misses and clutter, at uneven times."""
-    rng = np.random.default_rng(seed)
-    labels = rng.choice([CLASS_ID["car"], CLASS_ID["pedestrian"]], objects)
-    start = rng.uniform(-30.0, 30.0, (objects, 2))
-    vel = rng.normal(0.0, 2.0, (objects, 2))
-    size = np.where(labels[:, None] == CLASS_ID["car"], [1.9, 4.6, 1.7], [0.7, 0.7, 1.8])
-    times = 100.0 * seed + np.cumsum(rng.uniform(0.4, 0.6, frames))
-    out = []
-    for t in times:
-        seen = rng.random(objects) < 0.8
-        n, clutter = int(seen.sum()), int(rng.integers(0, 3))
-        centre = start + vel * (t - times[0]) + rng.normal(0, 0.2, (objects, 2))
-        out.append(
-            Boxes.from_arrays(
-                center=np.c_[np.r_[centre[seen], rng.uniform(-40, 40, (clutter, 2))],
-                             np.ones(n + clutter)],
-                size=np.r_[size[seen], np.tile([1.9, 4.6, 1.7], (clutter, 1))],
-                yaw=np.r_[np.arctan2(vel[seen, 1], vel[seen, 0]), rng.uniform(-3, 3, clutter)],
-                velocity=np.r_[vel[seen], np.zeros((clutter, 2))],
-                score=np.r_[rng.uniform(0.4, 0.95, n), rng.uniform(0.2, 0.5, clutter)],
-                label=np.r_[labels[seen], np.full(clutter, CLASS_ID["car"])],
-            )
-        )  # fmt: skip
-    tokens = tuple(f"{name}-{k:03d}" for k in range(frames))
-    return SceneInput(name, tokens, times, tuple(out))
+def make_scene(name: str, seed: int) -> SceneInput:
+    """14 frames at uneven times (0.4-0.6 s), noisier and more often missed than the pipeline
+    tests' scenes."""
+    return shared_scene(name, seed, 14, seen=0.8, noise=0.2, max_clutter=2, uneven=True)
 
 
 def canonical(results) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import make_scene
+from scenes import make_scene
 
 from easypoly.config import load_config
 from easypoly.errors import EasyPolyError
