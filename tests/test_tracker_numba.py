@@ -12,7 +12,7 @@ import numpy as np
 
 SCRIPT = """
 import pickle, sys
-sys.path.insert(0, {conftest_dir!r})
+sys.path.insert(0, {tests_dir!r})
 from scenes import make_scene
 from easypoly.config import load_config
 from easypoly.pipeline.scene import run_scene
@@ -27,7 +27,7 @@ def run(disable: bool) -> list:
     env = {k: v for k, v in os.environ.items() if k != "EASYPOLY_DISABLE_NUMBA"}
     if disable:
         env["EASYPOLY_DISABLE_NUMBA"] = "1"
-    code = SCRIPT.format(conftest_dir=str(Path(__file__).resolve().parent / "pipeline"))
+    code = SCRIPT.format(tests_dir=str(Path(__file__).resolve().parent))
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, check=True)
     return pickle.loads(done.stdout)
 
