@@ -109,6 +109,36 @@ def test_unmatched_tracks_are_output_for_punish_num_frames():
     assert counts == [1, 1, 0, 0]
 
 
+def test_low_score_stage_continues_tracks_but_never_starts_one():
+    """With association.low_score, a detection under the score filter (0.05 < car's 0.16) keeps
+    an existing car track matched; alone, it starts nothing. Without the stage the track
+    misses that frame."""
+    car = (0.0, 0.0, 0.0, 0.0, 0.0, "car")
+    for enabled in (True, False):
+        config = load_config("fastpoly", {"association.low_score.enabled": enabled})
+        tracker = Tracker(config)
+        tracker.step(0.0, frame([car]))
+        out = tracker.step(0.5, frame([car], score=0.05))
+        assert out.matched.tolist() == ([True] if enabled else [False])
+        assert tracker.num_ids_issued == 1
+        lone = Tracker(config)
+        assert len(lone.step(0.0, frame([car], score=0.05))) == 0 and lone.num_tracks == 0
+
+
+def test_hit_count_factor_scales_the_output_score():
+    """lifecycle.hits_tau: output score = track score x (1 - exp(-hits / tau))."""
+    tau = 1.3
+    config = load_config(
+        "fastpoly", {"lifecycle.hits_tau": tau, "lifecycle.score_update": "detection"}
+    )
+    tracker = Tracker(config)
+    car = (0.0, 0.0, 0.0, 0.0, 0.0, "car")
+    scores = [
+        float(tracker.step(0.5 * k, frame([car], score=0.8)).boxes.score[0]) for k in range(3)
+    ]
+    np.testing.assert_allclose(scores, [0.8 * (1 - np.exp(-h / tau)) for h in (1, 2, 3)])
+
+
 def test_coasting_tracks_drop_acceleration_and_turn():
     """With motion.coast, a turning, accelerating car missed in the last frame is predicted at
     constant velocity (its CTRA acceleration and yaw rate zeroed); without, it keeps both."""
