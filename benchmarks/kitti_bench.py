@@ -87,7 +87,7 @@ def main() -> int:
     args = parser.parse_args()
 
     data = Path(args.data)
-    config = load_config(args.config)
+    config = load_config(args.config, default_base="kitti")
     inputs, seqmap, labels = load_split(data, args.seqmap, args.score_scale)
     track_split(config, inputs[:1], None)  # warm-up (numba compilation)
     runs = []

@@ -191,7 +191,7 @@ class Runner:
 
     def __init__(self, data: Path, seqmap: str, cls: str):
         inputs = load_split_inputs(data / "detections/pointrcnn", data / seqmap, data / "calib")
-        self.score_scale = inputs.score_scale
+        self.score_scale, self.score_pairs = inputs.score_scale, inputs.score_pairs
         self.inputs = [
             (s, n, d.take(d.obj_type == KITTI_TYPE[cls]), c) for s, n, d, c in inputs
         ]  # fmt: skip
@@ -211,7 +211,10 @@ class Runner:
             res, _ = track_split(config, self.inputs, None, box2d=state["box2d"])
             self.track_seconds += time.perf_counter() - start
             if state["score_out"] == "detector":
-                res = {s: detector_scale_scores(r, self.score_scale) for s, r in res.items()}
+                res = {
+                    s: detector_scale_scores(r, self.score_scale, self.score_pairs[s])
+                    for s, r in res.items()
+                }
             self.cache[key] = res
         return self.cache[key]
 

@@ -1,5 +1,9 @@
 """Tune the KITTI preset with Optuna on the train split only (never on val).
 
+This tuned the round 1-5 ``kitti`` preset; the current preset is chosen by cross-validation
+(``benchmarks/kitti_cv.py``). Its studies start from the current ``kitti`` preset's values where
+they lie in this search space.
+
 Each class is tuned on its own, one process per class side by side (the tracker never lets
 classes compete, and every parameter sampled here is per class, life-cycle and matcher
 included, so it only touches its class): objective = sAMOTA + MOTA at 3D IoU 0.25 on

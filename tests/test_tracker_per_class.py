@@ -120,7 +120,6 @@ def test_scalars_stay_scalars_and_mappings_resolve():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"lifecycle.min_hit": {"car": 1}}, r"lifecycle\.min_hit has no value for pedestrian"),
         ({"lifecycle.min_hit": {"default": 0}}, r"lifecycle\.min_hit\.default: .*greater"),
         ({"lifecycle.punish_num": {"default": -1}}, r"lifecycle\.punish_num\.default"),
         ({"association.matcher": {"default": "auction"}}, r"unknown matcher 'auction'"),
@@ -130,3 +129,9 @@ def test_scalars_stay_scalars_and_mappings_resolve():
 def test_bad_per_class_values_are_named(overrides, message):
     with pytest.raises(InputError, match=message):
         _kitti(overrides)
+
+
+def test_per_class_mapping_over_a_bare_default_keeps_it_for_the_other_classes():
+    # the schema's bare min_hit (1) is the default of the classes the mapping leaves out
+    c = _kitti({"lifecycle.min_hit": {"car": 3}})
+    assert c.lifecycle.min_hit.resolve(CLASSES) == {"car": 3, "pedestrian": 1, "cyclist": 1}

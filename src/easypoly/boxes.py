@@ -8,6 +8,12 @@ Conventions (global frame unless a dataset module says otherwise):
 * ``velocity`` (N, 2): vx, vy in m/s in the global frame.
 * ``score`` (N,): detection or track confidence.
 * ``label`` (N,): class id, an index into :data:`easypoly.classes.CLASS_NAMES`.
+
+:meth:`Boxes.from_arrays` (and :meth:`Boxes.from_nuscenes`) validate like the file readers:
+numbers (not strings or booleans), finite values, positive sizes, known class ids; errors are
+:class:`~easypoly.errors.InputError` naming the field and row. The dataclass constructor, which
+every stage calls on its hot path, checks shapes and dtypes only; :meth:`Boxes.validate` checks
+the values of boxes built that way.
 """
 
 from __future__ import annotations
@@ -17,8 +23,51 @@ from dataclasses import dataclass
 import numpy as np
 
 from easypoly.classes import CLASS_NAMES
+from easypoly.errors import InputError
 
 _FIELDS = ("center", "size", "yaw", "velocity", "score", "label")
+_NUMBER_KINDS = frozenset("iuf")  # numpy dtype kinds read as numbers (not b, U, S, O, ...)
+_INT_KINDS, _FLOAT_KINDS = frozenset("iu"), frozenset("f")
+#: (field, shape after N, accepted dtype kinds)
+_LAYOUT = (
+    ("center", (3,), _FLOAT_KINDS),
+    ("size", (3,), _FLOAT_KINDS),
+    ("yaw", (), _FLOAT_KINDS),
+    ("velocity", (2,), _FLOAT_KINDS),
+    ("score", (), _FLOAT_KINDS),
+    ("label", (), _INT_KINDS),
+)
+
+
+def _numbers(name: str, value: object, shape: tuple[int, ...] | None) -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` (None: flattened); InputError if it holds
+    something other than numbers or does not fit."""
+    array = np.asarray(value)
+    if array.dtype.kind not in _NUMBER_KINDS:
+        raise InputError(f"Boxes.{name}: expected numbers, got {array.dtype} values")
+    if shape is None:
+        return array.astype(np.float64).reshape(-1)
+    if array.size != int(np.prod(shape)):
+        raise InputError(
+            f"Boxes.{name}: expected {' x '.join(map(str, shape))} values (N = len(yaw)), got "
+            f"shape {array.shape}"
+        )
+    return array.astype(np.float64).reshape(shape)
+
+
+def _labels(value: object, n: int) -> np.ndarray:
+    """Class ids as int64 (integral floats allowed); the range is checked by validate()."""
+    raw = np.asarray(value)
+    if raw.dtype.kind not in _INT_KINDS:
+        array = _numbers("label", raw, (n,))  # floats (or an error for non-numbers)
+        whole = np.isfinite(array) & (array == np.round(array))
+        if not whole.all():
+            row = int(np.argmax(~whole))
+            raise InputError(f"Boxes.label row {row}: {array[row]!r} is not an integer class id")
+        return array.astype(np.int64)
+    if raw.size != n:
+        raise InputError(f"Boxes.label: expected {n} values (N = len(yaw)), got shape {raw.shape}")
+    return raw.astype(np.int64).reshape(n)
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
@@ -55,19 +104,23 @@ class Boxes:
     label: np.ndarray
 
     def __post_init__(self) -> None:
-        n = np.shape(self.yaw)[0] if np.ndim(self.yaw) else 0
-        shapes = {
-            "center": (n, 3),
-            "size": (n, 3),
-            "yaw": (n,),
-            "velocity": (n, 2),
-            "score": (n,),
-            "label": (n,),
-        }
-        for name, shape in shapes.items():
+        # shapes and dtypes only: every stage builds Boxes on its hot path (values: validate())
+        yaw = self.yaw
+        n = yaw.shape[0] if getattr(yaw, "ndim", 0) else 0
+        for name, tail, kinds in _LAYOUT:
             value = getattr(self, name)
-            if np.shape(value) != shape:
-                raise ValueError(f"Boxes.{name} has shape {np.shape(value)}, expected {shape}")
+            try:
+                shape, kind = value.shape, value.dtype.kind
+            except AttributeError:
+                shape, kind = np.shape(value), None
+            if shape != (n, *tail):
+                raise ValueError(f"Boxes.{name} has shape {shape}, expected {(n, *tail)}")
+            if kind not in kinds:
+                expected = "an integer array" if name == "label" else "a float array"
+                raise InputError(
+                    f"Boxes.{name} must be {expected}, got "
+                    f"{getattr(value, 'dtype', type(value).__name__)} (Boxes.from_arrays converts)"
+                )
 
     @classmethod
     def empty(cls) -> Boxes:
@@ -91,21 +144,29 @@ class Boxes:
         score: np.ndarray | None = None,
         label: np.ndarray | None = None,
     ) -> Boxes:
-        """Build from array-likes, casting dtypes; missing velocity is 0, score 1, label 0."""
-        yaw = np.asarray(yaw, dtype=np.float64).reshape(-1)
+        """Build from array-likes of numbers, validated (module docstring); missing velocity is
+        0, score 1, label 0. ``yaw`` decides the number of boxes N; ``label`` may be integers
+        or integral floats.
+
+        Raises:
+            InputError: naming the field (and row): a non-numeric value (string, boolean), a
+                shape that does not fit N, a NaN or inf, a size that is not positive, a label
+                that is not a class id.
+        """
+        yaw = _numbers("yaw", yaw, None)
         n = yaw.size
-        return cls(
-            center=np.asarray(center, dtype=np.float64).reshape(n, 3),
-            size=np.asarray(size, dtype=np.float64).reshape(n, 3),
+        boxes = cls(
+            center=_numbers("center", center, (n, 3)),
+            size=_numbers("size", size, (n, 3)),
             yaw=wrap_angle(yaw),
             velocity=np.zeros((n, 2))
             if velocity is None
-            else np.asarray(velocity, dtype=np.float64).reshape(n, 2),
-            score=np.ones(n) if score is None else np.asarray(score, dtype=np.float64).reshape(n),
-            label=np.zeros(n, dtype=np.int64)
-            if label is None
-            else np.asarray(label, dtype=np.int64).reshape(n),
+            else _numbers("velocity", velocity, (n, 2)),
+            score=np.ones(n) if score is None else _numbers("score", score, (n,)),
+            label=np.zeros(n, dtype=np.int64) if label is None else _labels(label, n),
         )
+        boxes.validate()
+        return boxes
 
     @classmethod
     def from_nuscenes(
@@ -117,10 +178,39 @@ class Boxes:
         score: np.ndarray | None = None,
         label: np.ndarray | None = None,
     ) -> Boxes:
-        """Build from nuScenes fields: translation (N,3), size wlh (N,3), rotation wxyz (N,4)."""
-        return cls.from_arrays(
-            translation, size, yaw_from_quaternion(rotation), velocity, score, label
-        )
+        """Build from nuScenes fields: translation (N,3), size wlh (N,3), rotation wxyz (N,4)
+        (validated as in :meth:`from_arrays`; a quaternion must have a norm of 1e-6 or more)."""
+        q = _numbers("rotation", rotation, None).reshape(-1, 4)
+        norm = np.sqrt(np.einsum("ij,ij->i", q, q))
+        bad = ~(norm >= 1e-6)  # NaN too
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise InputError(f"Boxes.rotation row {row}: {q[row].tolist()} is no rotation")
+        return cls.from_arrays(translation, size, yaw_from_quaternion(q), velocity, score, label)
+
+    def validate(self) -> Boxes:
+        """``self`` when every value is valid (finite, positive sizes, known class ids), else
+        InputError naming the field and the first bad row."""
+        for name in ("center", "size", "yaw", "velocity", "score"):
+            value = getattr(self, name)
+            finite = np.isfinite(value)
+            if not finite.all():
+                row = int(np.argmax(~finite if value.ndim == 1 else ~finite.all(1)))
+                raise InputError(f"Boxes.{name} row {row}: {value[row].tolist()} is not finite")
+        bad = (self.size <= 0).any(1)
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise InputError(
+                f"Boxes.size row {row}: {self.size[row].tolist()} must be positive (w, l, h)"
+            )
+        bad = (self.label < 0) | (self.label >= len(CLASS_NAMES))
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise InputError(
+                f"Boxes.label row {row}: {int(self.label[row])} is not a class id (0 to "
+                f"{len(CLASS_NAMES) - 1}, easypoly.classes.CLASS_NAMES)"
+            )
+        return self
 
     def rotation_quaternion(self) -> np.ndarray:
         """(N, 4) unit quaternions ``w, x, y, z`` of the yaw rotations (nuScenes ``rotation``)."""

@@ -11,7 +11,7 @@ import importlib
 import sys
 
 from easypoly import __version__
-from easypoly.errors import EasyPolyError
+from easypoly.errors import EasyPolyError, printed_warnings
 
 #: sub-command -> (module, one-line help); ``kitti`` has sub-commands of its own.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("easypoly.commands.evaluate", "nuScenes tracking metrics of a submission"),
     "demo": ("easypoly.commands.demo", "simulate, track and evaluate a small world"),
     "kitti": ("easypoly.commands.kitti", "KITTI tracking: track and evaluate"),
+    "viz": ("easypoly.commands.viz", "pictures: bird's-eye views, errors, metric curves"),
 }
 
 
@@ -39,16 +40,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the process exit status."""
+    """Entry point of the console script; returns the process exit status.
+
+    Ctrl-C (130), SIGTERM (143) and SIGHUP (129) stop a command the same way: its temporary
+    files are removed, its pool workers stopped, its previous outputs left as they were.
+    """
+    from easypoly.interrupts import Terminated, terminate_on_signals
+
     args = build_parser().parse_args(argv)
     try:
-        return int(args._run(args) or 0)
+        with terminate_on_signals(), printed_warnings(f"easypoly {args.command}"):
+            return int(args._run(args) or 0)
     except EasyPolyError as error:
         print(f"easypoly {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Terminated as signal:
+        print(signal, file=sys.stderr)
+        return 128 + signal.signum
 
 
 if __name__ == "__main__":

@@ -299,8 +299,9 @@ def test_yaml_file_with_base_and_errors(tmp_path):
     assert load_config(child).lifecycle.punish_num == 0
     assert load_config(child).association.matcher == "greedy"
     empty = tmp_path / "empty.yaml"
-    empty.write_text("")
-    assert load_config(empty) == TrackerConfig()
+    empty.write_text("# nothing\n")
+    with pytest.raises(InputError, match=r"empty\.yaml is empty"):
+        load_config(empty)
     with pytest.raises(InputError, match="unknown config preset 'nope'; presets: "):
         load_config("nope")
     with pytest.raises(InputError, match="config file not found"):

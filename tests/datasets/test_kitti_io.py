@@ -104,6 +104,10 @@ def test_read_detection_dir(tmp_path):
     (tmp_path / "Cyclist" / "0001.txt").write_text("")
     det = read_detection_dir(tmp_path, "0001")
     assert len(det) == 1 and det.obj_type[0] == "Car"
+    # a sequence without any file is a wrong folder or seqmap, not a sequence without boxes
+    with pytest.raises(InputError, match=r"no detection file for sequence 0002 in Car, Ped"):
+        read_detection_dir(tmp_path, "0002")
+    (tmp_path / "Car" / "0002.txt").write_text("")
     assert len(read_detection_dir(tmp_path, "0002")) == 0
     with pytest.raises(InputError, match="sub-folders"):
         read_detection_dir(tmp_path / "Car", "0001")
@@ -149,6 +153,7 @@ def test_score_auto_detects_logits_and_probabilities(tmp_path):
     np.testing.assert_array_equal(
         read_detection_dir(tmp_path / "logit", "0000").score, probabilities
     )
+    (tmp_path / "prob" / "Car" / "0009.txt").write_text("")
     assert read_detection_split(tmp_path / "prob", ["0009"])[1].describe().endswith("no detections")
 
 

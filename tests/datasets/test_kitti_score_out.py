@@ -40,6 +40,18 @@ def test_logits_come_back_and_probabilities_stay():
     np.testing.assert_array_equal(detector_scale_scores(rows, None).score, rows.score)
 
 
+def test_detection_scores_come_back_bit_for_bit():
+    written = np.array([15.7313, 2.6089, -0.9342, 2.6089, 3.0])
+    seen = sigmoid(written)
+    seen[4] = seen[0]  # one tracker-side value for two written scores: ambiguous
+    scale = ScoreScale("logit", "auto", -0.9342, 15.7313, 5)
+    rows = _rows([seen[0], seen[1], seen[2], 0.5 * seen[1]])
+    back = detector_scale_scores(rows, scale, (seen, written)).score
+    assert back[1] == 2.6089 and back[2] == -0.9342  # exact, not logit(sigmoid(x))
+    np.testing.assert_allclose(back[0], 15.7313, atol=1e-6)  # ambiguous: the logit
+    np.testing.assert_allclose(back[3], np.log(0.5 * seen[1] / (1 - 0.5 * seen[1])))
+
+
 def test_extreme_probabilities_are_clipped():
     rows = replace(_rows([0.0, 1.0, 1e-300]), score=np.array([0.0, 1.0, 1e-300]))
     back = detector_scale_scores(rows, ScoreScale("logit", "auto", -1.0, 1.0, 3))

@@ -33,7 +33,7 @@ from easypoly.datasets.nuscenes import (
     write_submission,
 )
 from easypoly.datasets.nuscenes.tables import TABLE_NAMES
-from easypoly.errors import InputError
+from easypoly.errors import InputError, InputWarning
 from easypoly.tracks import TrackBoxes
 
 # --------------------------------------------------------------------------- tiny world
@@ -407,7 +407,9 @@ def test_read_detections(tmp_path, split):
         "s1-f3": [_record("s1-f3", "truck", detection_score=0.25)],
     }
     meta = {"use_lidar": True}
-    dets = read_detections(_write(tmp_path / "d.json", {"meta": meta, "results": results}), split)
+    path = _write(tmp_path / "d.json", {"meta": meta, "results": results})
+    with pytest.warns(InputWarning, match="9 of the 12 samples of split 'tiny_val' have no entry"):
+        dets = read_detections(path, split)
     assert set(dets.by_sample) == set(split.sample_tokens)
     assert dets.dropped == {"barrier": 1, "construction_vehicle": 1, "traffic_cone": 1}
     assert dets.meta == meta
@@ -494,7 +496,8 @@ def test_read_detections_foreign_sample_and_bad_file(tmp_path, split):
     path = _write(tmp_path / "d.json", {"meta": {}, "results": {"other": [_record("other")]}})
     with pytest.raises(InputError, match="sample other is not in split 'tiny_val'"):
         read_detections(path, split)
-    dets = read_detections(path, split, ignore_other_samples=True)
+    with pytest.warns(InputWarning, match="12 of the 12 samples"):
+        dets = read_detections(path, split, ignore_other_samples=True)
     assert sum(map(len, dets.by_sample.values())) == 0
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(InputError, match="invalid JSON"):
@@ -509,13 +512,18 @@ def test_read_detections_foreign_sample_and_bad_file(tmp_path, split):
 def _tracks(n, labels=None, ids=None, score=None, center=None):
     rng = np.random.default_rng(n)
     boxes = Boxes.from_arrays(
-        center=rng.normal(size=(n, 3)) * 10 if center is None else center,
+        center=rng.normal(size=(n, 3)) * 10,
         size=rng.uniform(0.5, 5, (n, 3)),
         yaw=rng.uniform(-np.pi, np.pi, n),
         velocity=rng.normal(size=(n, 2)),
-        score=rng.uniform(size=n) if score is None else score,
+        score=rng.uniform(size=n),
         label=np.full(n, CLASS_ID["car"]) if labels is None else labels,
     )
+    # given values go in unchecked (from_arrays rejects NaN): the writer's checks are tested
+    if score is not None:
+        boxes = boxes.replace(score=np.asarray(score, dtype=np.float64))
+    if center is not None:
+        boxes = boxes.replace(center=np.asarray(center, dtype=np.float64))
     return TrackBoxes(boxes, np.arange(n) if ids is None else ids)
 
 
@@ -547,7 +555,8 @@ def test_write_submission_round_trip(tmp_path, split):
 
 def test_write_submission_keeps_highest_scores(tmp_path, split):
     score = np.linspace(0.0, 1.0, 600)[np.random.default_rng(0).permutation(600)]
-    path = write_submission(tmp_path / "t.json", split, {"s0-f0": _tracks(600, score=score)})
+    with pytest.warns(InputWarning, match="1 samples have more than 500 .* 100 boxes left out"):
+        path = write_submission(tmp_path / "t.json", split, {"s0-f0": _tracks(600, score=score)})
     records = orjson.loads(path.read_bytes())["results"]["s0-f0"]
     assert len(records) == 500
     assert min(r["tracking_score"] for r in records) == pytest.approx(np.sort(score)[100])
@@ -828,7 +837,8 @@ def _many_tracks(split, seed=0):
 def test_write_submission_matches_oracle_bytes(tmp_path, split):
     tracks = _many_tracks(split)
     meta = {"use_lidar": True, "note": "ünïcode"}
-    path = write_submission(tmp_path / "t.json", split, tracks, meta=meta)
+    with pytest.warns(InputWarning, match="3 samples have more than 500"):
+        path = write_submission(tmp_path / "t.json", split, tracks, meta=meta)
     expected = {"meta": meta, "results": _oracle_submission(split, tracks)}
     assert path.read_bytes() == orjson.dumps(expected)
     back = read_submission(path, split)

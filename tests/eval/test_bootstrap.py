@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from easypoly.datasets.sim import simulate_world
+from easypoly.errors import InputWarning
 from easypoly.eval.bootstrap import paired_bootstrap, resample_scenes
 from easypoly.eval.nuscenes_fast import evaluate_fast, metrics_from_prepared
 from easypoly.eval.nuscenes_fast_data import prepare
@@ -47,7 +48,8 @@ def test_a_resampled_scene_scores_as_a_split_of_that_scene(world):
     splits_path.write_text(json.dumps(splits))
     prep = prepare(w.dataroot, w.version, w.split, paths["harsh"])
     drawn = metrics_from_prepared(resample_scenes(prep, np.array([2])))[0]
-    alone = evaluate_fast(w.dataroot, w.version, "only_2", paths["harsh"])
+    with pytest.warns(InputWarning, match="30 result samples are not in the evaluated"):
+        alone = evaluate_fast(w.dataroot, w.version, "only_2", paths["harsh"])  # as the devkit
     assert drawn["amota"] == pytest.approx(alone["amota"], abs=1e-12)
     for cls, value in alone["label_metrics"]["amota"].items():
         got = drawn["label_metrics"]["amota"][cls]

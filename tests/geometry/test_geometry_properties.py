@@ -77,8 +77,32 @@ def test_bounds_and_symmetry(name, backend, ab):
 @SETTINGS
 @given(ab=pair)
 def test_backends_agree(name, ab):
+    """To 1e-7: the numba kernel clips polygons, the numpy twin enumerates vertices with a
+    1e-9 inside tolerance, so boxes sharing an edge to rounding differ by ~1e-8 m^2."""
     a, b = ab
-    assert value(name, a, b, "numba") == pytest.approx(value(name, a, b, "numpy"), abs=1e-9)
+    assert value(name, a, b, "numba") == pytest.approx(value(name, a, b, "numpy"), abs=1e-7)
+
+
+@pytest.mark.parametrize("name", ["giou_bev", "giou_3d", "iou_bev"])
+def test_backends_agree_on_near_degenerate_pairs(name):
+    """20,000 pairs of nested, touching and nearly coincident boxes, turned by 0 to 1e-2 rad
+    (and pi / 2, pi) and shifted by 0 to 3 m: the hull of nearly collinear or coincident corners
+    once gave GIoU 0.25 for 1.0."""
+    from easypoly.geometry import registry
+
+    rng = np.random.default_rng(0)
+    n = 20_000
+    a, b = np.zeros((n, 7)), np.zeros((n, 7))
+    a[:, 3:6] = rng.choice([0.5, 1.0, 2.0, 4.0], (n, 3))
+    b[:, 3:6] = np.where(rng.random((n, 1)) < 0.5, a[:, 3:6], rng.choice([1.0, 2.0, 5.0], (n, 3)))
+    a[:, 6] = rng.choice([0.0, np.pi / 2, 1.0, -2.0], n)
+    turn = rng.choice([0, 1e-12, 1e-10, 6e-8, 1e-6, 1e-4, 1e-2, np.pi / 2, np.pi], n)
+    b[:, 6] = a[:, 6] + turn * rng.choice([-1, 1], n)
+    b[:, :2] = rng.choice([0.0, 1e-9, 1e-7, 1e-5, 0.25, 0.5, 1.0, 3.0], (n, 2))
+    k = np.arange(n)
+    fast = registry.pair_values(name, a, b, k, k, backend="numba")
+    slow = registry.pair_values(name, a, b, k, k, backend="numpy")
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-7)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -88,6 +112,10 @@ def test_hull_of_nearly_collinear_corners(backend):
     a = np.array([0.0, 0.0, 0.0, 1.0, 4.0, 1.0, 0.0])
     b = np.array([0.0, 0.0, 0.0, 1.0, 5.0, 1.0, 1e-10])
     assert value("giou_bev", a, b, backend) == pytest.approx(0.8, abs=1e-9)
+    # two unit boxes 6e-8 rad apart: corners 3e-8 m apart are one corner (the hull is 1, not 4)
+    c = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
+    d = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 6e-8])
+    assert value("giou_bev", c, d, backend) == pytest.approx(1.0, abs=1e-6)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -12,13 +12,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from easypoly.commands import config_help
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the command's options."""
     parser.add_argument("--scenes", type=int, default=10, help="scenes to simulate (default 10)")
     parser.add_argument("--samples", type=int, default=40, help="key frames per scene (default 40)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the world")
-    parser.add_argument("--config", default="easypoly", help="preset or YAML (default easypoly)")
+    parser.add_argument("--config", default="easypoly", help=config_help("easypoly"))
     parser.add_argument(
         "--set",
         action="append",
@@ -56,9 +58,12 @@ def run(args: argparse.Namespace) -> int:
     from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
     from easypoly.datasets.sim import simulate_world
     from easypoly.eval.report import format_metrics_table
-    from easypoly.pipeline.executors import run_scenes
+    from easypoly.io_utils import check_output_dir
+    from easypoly.pipeline.executors import plan_workers, run_scenes
     from easypoly.pipeline.scene import assign_global_ids
 
+    if args.keep:
+        check_output_dir(args.keep, "--keep")  # before any work
     config = load_config(args.config, parse_overrides(args.set))
     with tempfile.TemporaryDirectory(prefix="easypoly-demo-") as tmp:
         root = Path(args.keep) if args.keep else Path(tmp)
@@ -72,8 +77,11 @@ def run(args: argparse.Namespace) -> int:
         detections = read_detections(world.detections_path, split)
         scenes = scene_inputs(split, detections)
         t2 = clock()
-        engine = "serial" if args.workers == 1 else "process"
-        results = run_scenes(config, scenes, engine=engine, workers=args.workers)
+        workers, note = plan_workers(args.workers, len(scenes), "process")
+        if note:
+            print(f"easypoly demo: note: {note}", file=sys.stderr)
+        engine = "serial" if workers == 1 else "process"
+        results = run_scenes(config, scenes, engine=engine, workers=workers)
         t3 = clock()
         out = root / "tracks.json"
         write_submission(out, split, assign_global_ids(results), config=config.to_dict())

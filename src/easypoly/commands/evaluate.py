@@ -46,7 +46,11 @@ def compute_metrics(
 def run(args: argparse.Namespace) -> int:
     """Evaluate, print the table, optionally write the summary."""
     from easypoly.eval.report import format_metrics_table, write_metrics_summary
+    from easypoly.io_utils import check_input_file, check_output_file
 
+    check_input_file(args.results, "--results", must_exist=False)  # the reader names a missing one
+    if args.out_metrics:  # before the evaluation, not after it
+        check_output_file(args.out_metrics, "--out-metrics")
     backend, summary = compute_metrics(
         args.dataroot, args.version, args.split, args.results, official=args.official
     )

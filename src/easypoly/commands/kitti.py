@@ -27,6 +27,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from easypoly.commands import config_help
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the ``track``, ``eval`` and ``to-nuscenes`` sub-commands."""
@@ -38,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     track.add_argument("--seqmap", required=True, help="seqmap file listing the sequences")
     track.add_argument("--calib", required=True, help="folder of <seq>.txt calibration files")
     track.add_argument("--out", required=True, help="folder receiving <seq>.txt result files")
-    track.add_argument("--config", default="kitti", help="preset name or YAML (default: kitti)")
+    track.add_argument("--config", default="kitti", help=config_help("kitti"))
     track.add_argument(
         "--set",
         dest="overrides",
@@ -170,7 +172,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _to_nuscenes(args: argparse.Namespace) -> int:
     from easypoly.datasets.kitti.nuscenes_export import LEVELS, VERSION, export_benchmark
+    from easypoly.io_utils import check_output_dir
 
+    check_output_dir(args.out, "--out")  # before any work
     summary = export_benchmark(
         args.labels,
         args.seqmap,
@@ -201,23 +205,24 @@ def _track(args: argparse.Namespace) -> int:
     import warnings
     from pathlib import Path
 
-    from easypoly.config import load_config, parse_overrides, save_config
+    from easypoly.config import load_config, parse_overrides
     from easypoly.datasets.kitti.run import load_split_inputs, track_split
+    from easypoly.io_utils import check_output_dir
 
+    check_output_dir(args.out, "--out")  # before any work
     overrides = parse_overrides(args.overrides)
     if args.offline:
         overrides["offline.enabled"] = True
-    config = load_config(args.config, overrides)
+    config = load_config(args.config, overrides, default_base="kitti")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
         inputs = load_split_inputs(args.detections, args.seqmap, args.calib, args.score_scale)
     for warning in caught:
         print(f"easypoly kitti track: warning: {warning.message}", file=sys.stderr)
     out = Path(args.out)
-    _, run_info = track_split(
+    _, run_info = track_split(  # writes the results and config.yaml together at the end
         config, inputs, out, scores=args.scores, box2d=args.box2d, score_out=args.score_out
     )
-    save_config(config, out / "config.yaml")
     if not args.quiet:
         print(
             f"tracked {len(run_info.sequences)} sequences, {run_info.frames} frames in "
@@ -235,31 +240,43 @@ def format_table(mot: dict[str, dict], hota: dict[str, dict], iou: float) -> str
         f"{'class':<11}" + "".join(f"{c:>9}" for c in cols),
     ]
     for cls, res in mot.items():
-        cells = [
-            f"{100 * res[c]:9.2f}" if isinstance(res[c], float) else f"{res[c]:9d}" for c in cols
-        ]
+        cells = [_cell(res[c], 2) for c in cols]
         lines.append(f"{cls:<11}" + "".join(cells))
     if hota:
         hcols = ("HOTA", "DetA", "AssA", "LocA", "MOTA", "MOTP", "IDSW", "IDF1")
         lines += ["", "HOTA (2D boxes, Kitti2DBox protocol)"]
         lines.append(f"{'class':<11}" + "".join(f"{c:>9}" for c in hcols))
         for cls, res in hota.items():
-            cells = [
-                f"{100 * res[c]:9.3f}" if isinstance(res[c], float) else f"{res[c]:9d}"
-                for c in hcols
-            ]
+            cells = [_cell(res[c], 3) for c in hcols]
             lines.append(f"{cls:<11}" + "".join(cells))
     return "\n".join(lines)
 
 
+def _cell(value: float | int, digits: int) -> str:
+    """A percentage, ``n/a`` for NaN (a rate without ground truth), or an integer count."""
+    if not isinstance(value, float):
+        return f"{value:9d}"
+    return f"{'n/a':>9}" if value != value else f"{100 * value:9.{digits}f}"
+
+
 def _eval(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from easypoly.datasets.kitti import read_seqmap
-    from easypoly.datasets.kitti.run import confident_tracks
+    from easypoly.datasets.kitti.run import INCOMPLETE_MARKER, confident_tracks
     from easypoly.errors import EasyPolyError
     from easypoly.eval.hota import DISTRACTORS, evaluate_sequences, load_pairs
     from easypoly.eval.kitti import CLASS_RULES, evaluate_class
-    from easypoly.io_utils import atomic_write_json
+    from easypoly.io_utils import atomic_write_json, check_output_file
 
+    if args.out_metrics:
+        check_output_file(args.out_metrics, "--out-metrics")
+    marker = Path(args.results) / INCOMPLETE_MARKER
+    if marker.exists():
+        raise EasyPolyError(
+            f"--results {args.results}: {marker} says a `kitti track` run was killed while "
+            "writing this folder; its files may mix two runs: track again"
+        )
     classes = tuple(c.strip() for c in args.classes.split(",") if c.strip())
     unknown = [c for c in classes if c not in CLASS_RULES]
     if unknown or not classes:
@@ -277,6 +294,17 @@ def _eval(args: argparse.Namespace) -> int:
     if not args.no_hota:
         kept = {s: confident_tracks(r, min_score) for s, r in results.items()}
         hota = {c: evaluate_sequences(labels, kept, seqmap, c) for c in classes if c in DISTRACTORS}
+    for c in classes:  # rates without ground truth are undefined: n/a, null in --out-metrics
+        if mot[c]["n_gt"] == 0:
+            print(
+                f"easypoly kitti eval: warning: no {c} ground truth in these sequences: its "
+                "rates are undefined (n/a)",
+                file=sys.stderr,
+            )
+            if c in hota:
+                hota[c] = {
+                    k: float("nan") if isinstance(v, float) else v for k, v in hota[c].items()
+                }
     print(format_table(mot, hota, args.iou), file=sys.stdout)
     if args.out_metrics:
         atomic_write_json(

@@ -33,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from easypoly.datasets.sim import simulate_world
+    from easypoly.io_utils import check_output_dir
 
+    check_output_dir(args.out, "--out")  # before any work
     start = time.perf_counter()
     world = simulate_world(
         args.out,

@@ -10,6 +10,8 @@ import argparse
 import sys
 import time
 
+from easypoly.commands import config_help
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the command's options."""
@@ -18,9 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", required=True, help="split name, e.g. val")
     parser.add_argument("--detections", required=True, help="detection submission JSON")
     parser.add_argument("--out", required=True, help="tracking submission JSON to write")
-    parser.add_argument(
-        "--config", default="easypoly", help="preset name or YAML file (default: easypoly)"
-    )
+    parser.add_argument("--config", default="easypoly", help=config_help("easypoly"))
     parser.add_argument(
         "--set",
         action="append",
@@ -35,9 +35,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="how scenes are run (default: process, or serial with --workers 1)",
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="parallel workers (default: number of cores)"
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel workers (default: 1 on 2 cores or fewer and for small worlds, else cores "
+        "- 1; capped at the scenes and the cores, with a note)",
     )
     parser.add_argument("--address", default=None, help="Ray cluster address (--engine ray)")
+    parser.add_argument(
+        "--ray-timeout",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="give up reaching the --address cluster after this long (default 30)",
+    )
     parser.add_argument(
         "--offline",
         action="store_true",
@@ -67,25 +78,50 @@ def run(args: argparse.Namespace) -> int:
     """Run the command."""
     from easypoly.config import load_config, parse_overrides
     from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
-    from easypoly.pipeline.executors import run_scenes
+    from easypoly.datasets.nuscenes.submission import config_path_for
+    from easypoly.errors import EasyPolyError
+    from easypoly.io_utils import check_input_file, check_output_file
+    from easypoly.pipeline.executors import plan_workers, probe_ray_address, run_scenes
     from easypoly.pipeline.scene import assign_global_ids
 
     engine = args.engine or ("serial" if args.workers == 1 else "process")
     if args.address is not None and engine != "ray":
-        from easypoly.errors import EasyPolyError
-
         raise EasyPolyError("--address needs --engine ray")
+    if args.workers is not None and args.workers < 1:
+        raise EasyPolyError(f"--workers must be at least 1, got {args.workers}")
+    if not args.ray_timeout > 0:
+        raise EasyPolyError(f"--ray-timeout must be positive, got {args.ray_timeout}")
+    # before any work: a run must not fail at its end for want of a place to write
+    check_input_file(args.detections, "--detections")
+    check_output_file(args.out, "--out")
+    check_output_file(config_path_for(args.out), "--out (its config file)")
+    if args.address is not None:
+        probe_ray_address(args.address, args.ray_timeout)
     overrides = parse_overrides(args.set)
     if args.offline:
         overrides["offline.enabled"] = True
     config = load_config(args.config, overrides)
     start = time.perf_counter()
     split = load_split(args.dataroot, args.version, args.split)
-    detections = read_detections(args.detections, split)
+    logits = config.preprocess.score_transform == "sigmoid"
+    detections = read_detections(args.detections, split, logit_scores=logits)
     read_s = time.perf_counter() - start
     scenes = scene_inputs(split, detections)
+    n_frames = sum(len(scene.frames) for scene in scenes)
+    workers, note = plan_workers(args.workers, len(scenes), engine, n_frames)
+    if note and not args.quiet:
+        print(f"easypoly track: note: {note}", file=sys.stderr)
+    if engine == "process" and workers == 1:
+        engine = "serial"
     start = time.perf_counter()
-    results = run_scenes(config, scenes, engine=engine, workers=args.workers, address=args.address)
+    results = run_scenes(
+        config,
+        scenes,
+        engine=engine,
+        workers=workers,
+        address=args.address,
+        connect_timeout=args.ray_timeout,
+    )
     track_s = time.perf_counter() - start
     tracks = assign_global_ids(results)
     start = time.perf_counter()
@@ -95,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         frames = len(tracks)
         print(
             f"tracked {len(scenes)} scenes, {frames} frames in {track_s:.2f} s "
-            f"({frames / max(track_s, 1e-9):.0f} frames/s, engine {engine}); "
+            f"({frames / max(track_s, 1e-9):.0f} frames/s, engine {engine}"
+            f"{f', {workers} workers' if engine == 'process' else ''}); "
             f"read {read_s:.2f} s, wrote {write_s:.2f} s -> {args.out}",
             file=sys.stderr,
         )

@@ -16,12 +16,14 @@ the preset layer ``easypoly_lm`` (see :mod:`easypoly.config.loader`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Annotated, Any, Generic, Literal, TypeVar
 
 from pydantic import (
     AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -126,10 +128,31 @@ MotionName = Annotated[str, _registered("motion model", _motion_models)]
 SizeMode = Annotated[str, _registered("size filter mode", _size_modes)]
 
 DEFAULT_KEY = "default"
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegFloat = Annotated[float, Field(ge=0.0)]
-PositiveInt = Annotated[int, Field(ge=1)]
-NonNegInt = Annotated[int, Field(ge=0)]
+
+
+def _number_like(value: Any) -> Any:
+    """Reject what a number field would otherwise take silently: a boolean (YAML's ``true``
+    would be 1: ``max_age: true``) and NaN (compares false with everything: a score threshold
+    of NaN drops every box)."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, got the boolean {value}")
+    if isinstance(value, float) and value != value:
+        raise ValueError("expected a number, got NaN")
+    if isinstance(value, str) and value.strip().lower().lstrip("+-") in ("nan", ".nan"):
+        raise ValueError(f"expected a number, got {value!r}")
+    return value
+
+
+_NUMBER = BeforeValidator(_number_like)
+#: a threshold: any real number, -inf / inf included ("no limit": ``score_threshold: -.inf``)
+Threshold = Annotated[float, _NUMBER]
+#: every other number is finite
+Finite = Annotated[float, _NUMBER, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, _NUMBER, Field(gt=0.0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, _NUMBER, Field(ge=0.0, allow_inf_nan=False)]
+UnitFloat = Annotated[float, _NUMBER, Field(ge=0.0, le=1.0)]
+PositiveInt = Annotated[int, _NUMBER, Field(ge=1)]
+NonNegInt = Annotated[int, _NUMBER, Field(ge=0)]
 ScoreUpdate = Literal["detection", "multiply", "parallel"]
 
 
@@ -183,8 +206,8 @@ class PerClass(RootModel[dict[str, T]], Generic[T]):
 # Concrete per-class types: module-level classes so that configs pickle (process executors).
 
 
-class FloatPerClass(PerClass[float]):
-    """Per-class real number."""
+class FloatPerClass(PerClass[Threshold]):
+    """Per-class threshold: a real number, -inf / inf included (not NaN)."""
 
 
 class PositiveFloatPerClass(PerClass[PositiveFloat]):
@@ -246,7 +269,40 @@ class SizeModePerClass(PerClass[SizeMode]):
     """Per-class size filter mode."""
 
 
-class ParamsPerClass(PerClass[dict[str, float | dict[str, float] | None]]):
+def _finite_number(value: Any, key: str = "") -> float:
+    """A finite number (not a boolean); a numeric string counts, as for every number field
+    (PyYAML reads ``1.0e6``, without a sign in the exponent, as a string)."""
+    where = f"{key}: " if key else ""
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise ValueError(f"{where}expected a number, got {value!r}")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    except ValueError:
+        raise ValueError(f"{where}expected a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{where}expected a finite number, got {value!r}")
+    return number
+
+
+def _param_value(value: Any) -> float | dict[str, float] | None:
+    """A motion-model parameter: a finite number, a ``{kind: number}`` map or null."""
+    if value is None:
+        return None
+    if isinstance(value, int | float | str) and not isinstance(value, bool):
+        return _finite_number(value)
+    if isinstance(value, dict):
+        if not all(isinstance(key, str) for key in value):
+            raise ValueError(f"map keys must be names, got {list(value)!r}")
+        return {key: _finite_number(v, key) for key, v in value.items()}
+    raise ValueError(f"expected a number, a {{kind: number}} map or null, got {value!r}")
+
+
+ParamValue = Annotated[Any, AfterValidator(_param_value)]
+
+
+class ParamsPerClass(PerClass[dict[str, ParamValue]]):
     """Per-class keyword arguments (numbers, ``{kind: variance}`` maps such as ``q_fixed``, or
     null)."""
 
@@ -309,7 +365,7 @@ class BicycleConfig(_Section):
     is clipped to +-max_slip rad (None: never, as in Fast-Poly)."""
 
     wheelbase_ratio: PositiveFloat = 0.6
-    rear_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.3
+    rear_ratio: Annotated[float, _NUMBER, Field(ge=0.0, lt=1.0)] = 0.3
     max_slip: PositiveFloat | None = 0.5
 
 
@@ -358,7 +414,7 @@ class DMMConfig(_Section):
     #: update weighted by the detection confidence w: x = x- + w K (z - H x-)
     confidence_weighting: bool = True
     #: w = weight_floor + (1 - weight_floor) * score (0: the paper's w = score)
-    weight_floor: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    weight_floor: UnitFloat = 0.0
     #: adapt R from the residual norm and Q from the speed
     adaptive_noise: bool = True
     r_decrease: PositiveFloat = 0.9
@@ -573,7 +629,7 @@ class OfflineGapsConfig(_Section):
     #: longest gap filled (frames)
     max_gap: PositiveInt = 3
     #: a filled box scores this x the lower score of the two boxes around its gap
-    score_scale: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    score_scale: UnitFloat = 0.5
 
 
 class OfflinePruneConfig(_Section):
@@ -582,7 +638,7 @@ class OfflinePruneConfig(_Section):
 
     enabled: bool = True
     min_length: PositiveInt = 2
-    min_score: float = 0.1
+    min_score: Threshold = 0.1
     #: also drop each track's predicted boxes after its last matched box
     trim_tail: bool = True
 

@@ -345,14 +345,14 @@ class _Pass:
     tp_scores: np.ndarray
 
     def mota(self) -> float:
-        return 1.0 - (self.fn + self.fp + self.ids) / self.n_gt if self.n_gt else -np.inf
+        return 1.0 - (self.fn + self.fp + self.ids) / self.n_gt if self.n_gt else np.nan
 
     def motp(self) -> float:
         return self.cost / self.tp if self.tp else 0.0
 
     def smota(self, recall: float) -> float:
         if not self.n_gt:
-            return -np.inf
+            return np.nan
         err = self.fn + self.fp + self.ids - (1.0 - recall) * self.n_gt
         return min(1.0, max(0.0, 1.0 - err / (recall * self.n_gt)))
 
@@ -436,7 +436,9 @@ def evaluate_class(
     threshold MOTA, MOTP, IDS, FRAG, FP, FN, TP, n_gt, score_threshold.
 
     ``exact_means``: keep each track's first mean score at every threshold instead of the
-    reference's re-averaged one (see the module docstring)."""
+    reference's re-averaged one (see the module docstring). Without ground truth of the class
+    (none counted: ``n_gt`` 0) the rates sAMOTA, AMOTA, AMOTP, MOTA and MOTP are undefined:
+    NaN (the counts stay: FP counts the class's result boxes)."""
     if cls not in CLASS_RULES:
         raise ValueError(f"class must be one of {', '.join(CLASS_RULES)}, got {cls!r}")
     data = _prepare(labels, results, seqmap, cls, iou_threshold, min_height)
@@ -464,12 +466,14 @@ def evaluate_class(
             best_mota, best_threshold = p.mota(), th
     best = _run_pass(data, next_mean(), best_threshold, valid)
     k = N_SAMPLE_POINTS - 1
+    if not best.n_gt:
+        s_mota = mota = motp = np.nan
     return {
         "sAMOTA": s_mota / k,
         "AMOTA": mota / k,
         "AMOTP": motp / k,
         "MOTA": best.mota(),
-        "MOTP": best.motp(),
+        "MOTP": best.motp() if best.n_gt else np.nan,
         "IDS": best.ids,
         "FRAG": best.frag,
         "FP": best.fp,

@@ -26,6 +26,7 @@ import json
 import os
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -219,6 +220,52 @@ def class_metric_data(gt: BoxTable, pred: BoxTable) -> dict[str, np.ndarray]:
     for m in THRESHOLD_METRICS:
         data[m] = np.r_[np.full(n_missing, np.nan), np.repeat(values[m], repeats)]
     return data
+
+
+@dataclass(frozen=True, eq=False)
+class BoxOutcomes:
+    """The evaluator's verdict on every box of one class at one score threshold.
+
+    ``threshold``: the score threshold (the class's best-MOTA one by default; inf where the
+    class reaches no recall threshold, so that no result takes part); ``gt_status`` (G,) int8
+    ``MISS`` (a false negative), ``MATCH`` or ``SWITCH`` (an identity switch) of each
+    ground-truth box; ``pred_status`` (P,) int8 ``MATCH`` / ``SWITCH`` of the results matched to
+    a ground-truth box, ``MISS`` of the others; ``active`` (P,) bool, the results whose score
+    reaches the threshold (the false positives are ``active & (pred_status == MISS)``). Summed
+    over the split they are the summary's ``fn``, ``ids`` and ``fp`` of the class.
+    """
+
+    threshold: float
+    gt_status: np.ndarray
+    pred_status: np.ndarray
+    active: np.ndarray
+
+
+def best_mota_threshold(data: dict[str, np.ndarray]) -> float:
+    """The score threshold at which :func:`summarize` reads a class's traditional metrics from
+    its :func:`class_metric_data` (best MOTA, first of equals); inf where none is reached."""
+    mota = data["mota"]
+    if np.all(np.isnan(mota)):
+        return float("inf")
+    return float(data["confidence"][int(np.nanargmax(mota))])
+
+
+def box_outcomes(gt: BoxTable, pred: BoxTable, threshold: float | None = None) -> BoxOutcomes:
+    """Per-box outcomes of one class's prepared ground truth ``gt`` and results ``pred`` (as
+    :func:`metrics_from_prepared` takes them) at ``threshold``, by default the threshold at which
+    :func:`summarize` reads the class's traditional metrics (best MOTA, first of equals).
+
+    The matching is :func:`~easypoly.eval.nuscenes_fast_match.accumulate` itself at that one
+    threshold, so the counts are the evaluator's, not a re-implementation of them.
+    """
+    if threshold is None:
+        threshold = best_mota_threshold(class_metric_data(gt, pred))
+    active = pred.score >= threshold
+    if len(gt) == 0 or not active.any():  # nothing to match: every ground-truth box is a miss
+        none = np.zeros(len(pred), np.int8)
+        return BoxOutcomes(threshold, np.zeros(len(gt), np.int8), none, active)
+    acc = accumulate(gt, pred, np.array([threshold]), keep_result_status=True)
+    return BoxOutcomes(threshold, acc.status[0], acc.result_status[0], active)
 
 
 def summarize(per_class: dict[str, dict[str, np.ndarray]]) -> dict:

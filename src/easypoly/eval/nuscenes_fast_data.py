@@ -13,15 +13,20 @@ interpolated boxes in order of their track's first appearance), which decides ti
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
-from easypoly.datasets.nuscenes._json import load_json
+from easypoly.datasets.nuscenes._json import (
+    SAMPLE_TOKEN_KEY,
+    check_no_lost_records,
+    load_json_counting,
+)
 from easypoly.datasets.nuscenes.annotations import BIKE_RACK_CATEGORY, TRACKING_CATEGORIES
-from easypoly.errors import InputError
+from easypoly.errors import InputError, InputWarning
 
 #: Classes removed inside bike racks.
 RACK_FILTERED_CLASSES = ("bicycle", "motorcycle")
@@ -286,24 +291,35 @@ def load_results(
 ) -> tuple[RawBoxes, dict]:
     """The submission's boxes of the split's samples, in sample and file order, and its ``meta``.
 
-    Every split sample must be present (an empty list when it has no box); for the devkit's
-    predefined splits, samples outside the split are errors as well (the devkit asserts both).
+    Every split sample must be present (an empty list when it has no box); samples outside the
+    split are errors for the devkit's predefined splits and ignored for custom splits, as the
+    devkit does (it asserts on the first and filters the second), with an
+    :class:`~easypoly.errors.InputWarning` that counts them. A sample token repeated as a key
+    is an error (JSON readers, the devkit's too, would keep its last copy only).
     Each box needs ``translation`` (3), ``size`` (3), ``rotation`` (4), ``velocity`` (2),
     ``tracking_id`` (string or integer, once per sample), ``tracking_name`` (a tracking class);
     ``tracking_score`` (default -1) and ``num_pts`` (default -1: unknown) are optional.
     """
     path = Path(results_path)
-    data = load_json(path)
+    data, key_count = load_json_counting(path, SAMPLE_TOKEN_KEY)
     if not isinstance(data, dict) or not isinstance(data.get("results"), dict):
         raise InputError(f"{path}: expected an object with a 'results' mapping")
     if "meta" not in data:
         raise InputError(f"{path}: no 'meta' field")
     results = data["results"]
-    if predefined_split and len(results) != len(frames.tokens):
+    check_no_lost_records(path, results, key_count)
+    if len(results) != len(frames.tokens):
         index = set(frames.tokens)
-        extra = next((t for t in results if t not in index), None)
-        if extra is not None:
-            raise InputError(f"{path}: sample {extra} is not in the evaluated split")
+        foreign = [t for t in results if t not in index]
+        if foreign and predefined_split:
+            raise InputError(f"{path}: sample {foreign[0]} is not in the evaluated split")
+        if foreign:
+            warnings.warn(
+                f"{path}: {len(foreign)} result samples are not in the evaluated (custom) split "
+                f"and are ignored, as the devkit ignores them (first: {foreign[0]})",
+                InputWarning,
+                stacklevel=2,
+            )
     frame: list[int] = []
     xyz: list = []
     vectors: list = []

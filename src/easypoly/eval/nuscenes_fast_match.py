@@ -112,7 +112,10 @@ class Accumulation:
     ``status`` (T, G) int8 MISS / MATCH / SWITCH; ``dist`` (T, G) matched distance (m, 0 for
     misses); ``frame_id`` (T, G) the devkit's frame counter of the box's frame (frames holding no
     box of the class at that threshold are not counted); ``num_frames`` (T,); ``false_positives``
-    (T,); ``match_scores`` the scores of the results in MATCH events (filled when requested).
+    (T,); ``match_scores`` the scores of the results in MATCH events (filled when requested);
+    ``result_status`` (T, P) int8 the outcome of every result box (MATCH / SWITCH where it matched
+    a ground-truth box, MISS otherwise: a false positive when its score reaches the threshold)
+    when requested with ``keep_result_status``, else None.
     """
 
     status: np.ndarray
@@ -121,14 +124,21 @@ class Accumulation:
     num_frames: np.ndarray
     false_positives: np.ndarray
     match_scores: np.ndarray
+    result_status: np.ndarray | None = None
 
 
 def accumulate(
-    gt: BoxTable, pred: BoxTable, thresholds: np.ndarray, collect_scores: bool = False
+    gt: BoxTable,
+    pred: BoxTable,
+    thresholds: np.ndarray,
+    collect_scores: bool = False,
+    keep_result_status: bool = False,
 ) -> Accumulation:
     """Match one class's ground truth ``gt`` and results ``pred`` (both in frame order) at each
     of the ascending score ``thresholds`` (T,) (results with ``score >= threshold`` take part);
-    ``collect_scores`` (one threshold only) keeps the scores of the MATCH events."""
+    ``collect_scores`` (one threshold only) keeps the scores of the MATCH events;
+    ``keep_result_status`` keeps the (T, P) outcome of every result box (``result_status``),
+    which the matching computes anyway (the per-box error views read it)."""
     thresholds = np.asarray(thresholds, dtype=np.float64)
     if np.any(np.diff(thresholds) < 0):
         raise ValueError("thresholds must be ascending")
@@ -168,6 +178,7 @@ def accumulate(
         num_frames=processed.sum(axis=1),
         false_positives=false_pos,
         match_scores=scores,
+        result_status=pred_match if keep_result_status else None,
     )
 
 

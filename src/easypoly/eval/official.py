@@ -74,7 +74,9 @@ def evaluate_official(
     config_factory, tracking_eval = _import_devkit()
     dataroot = Path(dataroot)
     _check_split(dataroot, version, split)
-    read_submission(results_path, load_split(dataroot, version, split))
+    # the devkit asserts on samples outside a predefined split and ignores them on a custom one
+    custom = split not in PREDEFINED_SPLITS
+    read_submission(results_path, load_split(dataroot, version, split), ignore_other_samples=custom)
     evaluator = tracking_eval(
         config=config_factory(CONFIG_NAME),
         result_path=str(results_path),

@@ -3,11 +3,10 @@
 Same inputs and outputs (to rounding) without numba: every pair is processed at once with
 fixed-size arrays. Intersection: the vertices of the intersection of two convex polygons are
 the corners of each inside the other plus the edge-edge crossings; sorted by angle around
-their mean, the shoelace formula gives the area. Hull: a directed corner pair (p, q) is a hull
-edge when every corner lies left of (or on) p->q, on-line corners lie within the segment and
-p, q are the first of any coincident corners. "On the line" means within ``_LINE_TOL`` of it:
-a corner a hair left of a long hull edge (a box turned by 1e-10 rad) must count as on it, or a
-short edge to it would be taken beside the long one and its area counted twice.
+their mean, the shoelace formula gives the area. Hull: Andrew's monotone chain over the 8
+corners, step by step as the kernel runs it, every pair at once (an earlier test of every
+corner pair as a candidate edge needed tolerances that near-coincident and near-collinear
+corners of boxes turned by 1e-10 to 1e-6 rad defeated).
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 _TOL = 1e-9  # m^2 (cross products) / m (distances); far below any box size in use
-_LINE_TOL = 1e-6  # m: distance from a hull edge's line within which a corner is on the line
 _CHUNK = 2048  # pairs per vectorised batch
 
 
@@ -74,26 +72,40 @@ def _intersection_area(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
 
 
 def _hull_area(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
-    """(K,) areas of the convex hulls of the 8 corners of pa, pb (K, 4, 2)."""
+    """(K,) areas of the convex hulls of the 8 corners of pa, pb (K, 4, 2): Andrew's monotone
+    chain, as the numba kernel runs it (same sort, same turn test), vectorised over the pairs:
+    the chain of every pair advances one point per step and pops while its last turn is not
+    to the left."""
     p = np.concatenate([pa, pb], axis=1)  # (K, 8, 2)
-    x, y = p[..., 0], p[..., 1]
-    dx = x[:, None, :] - x[:, :, None]  # (K, i, j): p_j - p_i
-    dy = y[:, None, :] - y[:, :, None]
-    length2 = dx * dx + dy * dy
-    same = length2 <= _TOL * _TOL
-    first = ~np.any(np.tril(same, k=-1), axis=2)  # (K, 8): no earlier coincident corner
-    # cr[k, i, j, m] = cross(p_j - p_i, p_m - p_i); dt = dot(p_m - p_i, p_j - p_i).
-    rx = x[:, None, None, :] - x[:, :, None, None]  # (K, i, 1, m)
-    ry = y[:, None, None, :] - y[:, :, None, None]
-    cr = dx[..., None] * ry - dy[..., None] * rx
-    dt = dx[..., None] * rx + dy[..., None] * ry
-    length = np.sqrt(length2)[..., None]
-    on_line = np.abs(cr) <= _LINE_TOL * length
-    within = (dt >= -_LINE_TOL * length) & (dt <= length2[..., None] + _LINE_TOL * length)
-    left_ok = np.where(on_line, within, cr > 0.0)  # near-line corners must lie on the edge
-    edge = np.all(left_ok, axis=3) & ~same & first[:, :, None] & first[:, None, :]
-    contrib = x[:, :, None] * y[:, None, :] - x[:, None, :] * y[:, :, None]
-    return 0.5 * np.sum(np.where(edge, contrib, 0.0), axis=(1, 2))
+    order = np.lexsort((p[..., 1], p[..., 0]), axis=-1)
+    pts = np.take_along_axis(p, order[..., None], axis=1)
+    k = p.shape[0]
+    rows = np.arange(k)
+    chain = np.zeros((k, 16, 2))
+    h = np.zeros(k, dtype=np.int64)
+    lower = np.zeros(k, dtype=np.int64)
+    for step in range(15):  # lower hull over points 0..7, then upper over 6..0
+        m = step if step < 8 else 14 - step
+        floor = np.full(k, 2) if step < 8 else lower + 1
+        x, y = pts[:, m, 0], pts[:, m, 1]
+        while True:
+            live = h >= floor
+            a = chain[rows, np.maximum(h - 2, 0)]
+            b = chain[rows, np.maximum(h - 1, 0)]
+            turn = (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0])
+            pop = live & ~(turn > 0.0)
+            if not pop.any():
+                break
+            h -= pop
+        chain[rows, h, 0] = x
+        chain[rows, h, 1] = y
+        h += 1
+        if step == 7:
+            lower = h.copy()
+    nxt = np.roll(chain, -1, axis=1)
+    terms = chain[..., 0] * nxt[..., 1] - nxt[..., 0] * chain[..., 1]
+    inside = np.arange(16)[None, :] < (h - 1)[:, None]  # the chain's last point repeats its first
+    return 0.5 * np.sum(np.where(inside, terms, 0.0), axis=1)
 
 
 def bev_overlap_numpy(

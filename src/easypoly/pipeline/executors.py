@@ -3,17 +3,25 @@
 Three engines give the same result (same boxes, same ids, same order):
 
 * ``serial``: in this process;
-* ``process``: a local process pool (``workers`` processes, default the number of cores);
+* ``process``: a local process pool (``workers`` processes, see :func:`default_workers`);
 * ``ray``: Ray tasks, on a local instance or the cluster at ``address`` (Ray imported lazily).
 
 Results are always merged in scene order. A failing scene raises :class:`SceneError` naming the
 scene and carrying the worker's traceback; no error is swallowed.
+
+Pool workers die with their parent: on Linux the kernel kills them when it dies (SIGKILL
+included, ``prctl(PR_SET_PDEATHSIG)``), and everywhere each worker exits when its parent
+changes; they ignore Ctrl-C (which the terminal sends to them too), and an exception in the
+parent (an error, Ctrl-C, SIGTERM through :mod:`easypoly.interrupts`) stops them at once.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
+import time
 import traceback
 from collections.abc import Sequence
 
@@ -53,12 +61,60 @@ def _run_chunk(config, scenes: list[SceneInput]) -> list[SceneResult]:
     return [_run_one(config, scene) for scene in scenes]
 
 
-def default_workers() -> int:
-    """Number of usable cores (the default size of the process pool)."""
+#: the default pool runs serially below this many frames: starting workers (each loads the
+#: numba kernels) and pickling scenes cost more than tracking a small world takes
+POOL_MIN_FRAMES = 2000
+#: seconds to reach a Ray cluster given by address before giving up (``connect_timeout``)
+RAY_CONNECT_TIMEOUT = 30.0
+
+
+def usable_cores() -> int:
+    """Number of cores this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def default_workers(n_scenes: int | None = None, n_frames: int | None = None) -> int:
+    """The default pool size: 1 (serial) on 2 cores or fewer, and for fewer than
+    :data:`POOL_MIN_FRAMES` frames; otherwise one process per core but one (the parent
+    unpickles the results meanwhile), at most one per scene.
+
+    Measured with ``benchmarks/track_speed.py`` on 2 shared cores: a 2-worker pool tracked
+    400, 1,600 and 6,000 frames slower than one process (README, "Errors and guarantees").
+    """
+    cores = usable_cores()
+    if cores <= 2 or (n_frames is not None and n_frames < POOL_MIN_FRAMES):
+        return 1
+    return max(1, min(cores - 1, n_scenes if n_scenes is not None else cores))
+
+
+def plan_workers(
+    requested: int | None, n_scenes: int, engine: str = "process", n_frames: int | None = None
+) -> tuple[int, str | None]:
+    """(workers to use, a note to print or None) for ``requested`` (None: the default,
+    :func:`default_workers` of ``n_scenes`` and ``n_frames``).
+
+    ``process``: capped at the scenes and the usable cores (a pool larger than either only
+    adds processes); ``ray``: at the scenes (one task per scene at most); ``serial``: 1.
+    """
+    if requested is not None and requested < 1:
+        raise EasyPolyError(f"--workers must be at least 1, got {requested}")
+    if engine == "serial":
+        return 1, None
+    if engine == "ray":
+        if requested is None or requested <= max(n_scenes, 1):
+            return (requested or max(n_scenes, 1)), None
+        cap = max(n_scenes, 1)
+        return cap, f"--workers {requested} capped at {cap}: {n_scenes} scenes"
+    if requested is None:
+        return default_workers(n_scenes, n_frames), None
+    cores = usable_cores()
+    cap = max(1, min(n_scenes, cores))
+    if requested <= cap:
+        return requested, None
+    return cap, f"--workers {requested} capped at {cap}: {n_scenes} scenes, {cores} usable cores"
 
 
 def _chunks(scenes: Sequence[SceneInput], parts: int) -> list[list[SceneInput]]:
@@ -75,14 +131,16 @@ def run_scenes(
     engine: str = "serial",
     workers: int | None = None,
     address: str | None = None,
+    connect_timeout: float = RAY_CONNECT_TIMEOUT,
 ) -> list[SceneResult]:
     """Track every scene; return the results in the order of ``scenes``.
 
     ``config``: a TrackerConfig or its plain-dict form; workers receive the plain dict.
 
-    ``workers``: processes for ``process`` (default :func:`default_workers`); for ``ray`` the
-    number of tasks the scenes are split into (default: one task per scene). ``address``: the
-    Ray cluster to join (``None`` starts or reuses a local instance).
+    ``workers``: processes for ``process`` (default :func:`default_workers`; capped by
+    :func:`plan_workers`); for ``ray`` the number of tasks the scenes are split into (default:
+    one task per scene). ``address``: the Ray cluster to join (``None`` starts or reuses a local
+    instance); ``connect_timeout``: seconds to reach it before an :class:`EasyPolyError`.
     """
     if engine not in ENGINES:
         raise EasyPolyError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
@@ -93,18 +151,69 @@ def run_scenes(
         return []
     config = as_config(config)
     if engine == "process":
-        workers = workers or default_workers()
+        n_frames = sum(len(scene.frames) for scene in scenes)
+        workers, _ = plan_workers(workers, len(scenes), "process", n_frames)
         if workers > 1 and len(scenes) > 1:
             return _run_process_pool(config, scenes, workers)
         engine = "serial"
     if engine == "serial":
         return _run_chunk(config, scenes)
-    return _run_ray(config, scenes, workers, address)
+    return _run_ray(config, scenes, workers, address, connect_timeout)
+
+
+# ----------------------------------------------------------------------------- process pool
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Pool worker start-up: die with the parent, leave Ctrl-C to it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us (Ctrl-C hits the group)
+    for name in ("SIGTERM", "SIGHUP"):  # forked: drop the parent's Python handlers, keep
+        sig = getattr(signal, name, None)  # what is ignored (nohup)
+        if sig is not None and callable(signal.getsignal(sig)):
+            signal.signal(sig, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG: killed with it
+        except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(
+        target=_watch_parent, args=(parent_pid,), name="easypoly-parent-watch", daemon=True
+    ).start()
+
+
+def _watch_parent(parent_pid: int, interval: float = 0.5) -> None:
+    """Exit the worker once its parent is gone (it is re-parented): for systems without
+    PR_SET_PDEATHSIG."""
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _stop_pool(pool) -> None:
+    """Stop a pool now: cancel what has not started, terminate the workers, reap them."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + 5.0
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():  # pragma: no cover - ignored SIGTERM
+            process.kill()
+            process.join(1.0)
 
 
 def _run_process_pool(config, scenes: list[SceneInput], workers: int) -> list[SceneResult]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     # Several chunks per worker balance uneven scenes while keeping pickling overhead low.
     chunks = _chunks(scenes, 4 * workers)
@@ -115,26 +224,110 @@ def _run_process_pool(config, scenes: list[SceneInput], workers: int) -> list[Sc
         ray is not None and ray.is_initialized()
     )
     context = multiprocessing.get_context("fork" if fork else "spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(chunks)),
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(os.getpid(),),
+    )
+    try:
         plain = config.to_dict()
         futures = [pool.submit(_run_chunk, plain, chunk) for chunk in chunks]
+        results = [result for future in futures for result in future.result()]
+    except BrokenProcessPool as error:
+        _stop_pool(pool)
+        raise EasyPolyError(
+            "a worker process died while tracking (killed by a signal, or out of memory?); "
+            "try fewer --workers"
+        ) from error
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    return results
+
+
+# ----------------------------------------------------------------------------- Ray
+
+
+def _ray_host_port(address: str) -> tuple[str, int] | None:
+    """(host, port) of a ``host:port`` / ``ray://host:port`` address, None for ``auto`` etc."""
+    text = address.removeprefix("ray://")
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        return None
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+def probe_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
+    """Raise :class:`EasyPolyError` unless a TCP connection to ``address`` (``host:port`` or
+    ``ray://host:port``; other forms, e.g. ``auto``, pass) opens within ``timeout`` seconds."""
+    import socket
+
+    where = _ray_host_port(address)
+    if where is None:
+        return
+    try:
+        socket.create_connection(where, timeout=timeout).close()
+    except OSError as error:
+        reason = "timed out" if isinstance(error, TimeoutError) else error.strerror or error
+        raise EasyPolyError(
+            f"--address {address}: cannot reach a Ray cluster there ({reason}); "
+            "give the head node's host:port (ray start --head prints it)"
+        ) from None
+
+
+def _connect_ray(ray, address: str | None, timeout: float) -> None:
+    """``ray.init``; with an address, give up after ``timeout`` seconds with a clear error
+    (Ray itself retries a wrong address for ever)."""
+    if address is None:
+        ray.init(include_dashboard=False, log_to_driver=False)
+        return
+    probe_ray_address(address, timeout)
+    outcome: dict[str, BaseException] = {}
+
+    def init() -> None:
         try:
-            return [result for future in futures for result in future.result()]
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        except BaseException as error:  # handed to the caller
+            outcome["error"] = error
+
+    import logging
+
+    def not_about_sigterm(record: logging.LogRecord) -> bool:  # ray.init off the main thread
+        return not str(record.msg).startswith("SIGTERM handler is not set")
+
+    worker_log = logging.getLogger("ray._private.worker")
+    worker_log.addFilter(not_about_sigterm)
+    thread = threading.Thread(target=init, name="easypoly-ray-connect", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    worker_log.removeFilter(not_about_sigterm)
+    if thread.is_alive():
+        raise EasyPolyError(
+            f"--address {address}: no answer from a Ray cluster within {timeout:g} s (is it "
+            f"a Ray head's GCS port, running Ray {ray.__version__}?)"
+        )
+    if "error" in outcome:
+        error = outcome["error"]
+        if isinstance(error, Exception):
+            raise EasyPolyError(f"--address {address}: {type(error).__name__}: {error}") from error
+        raise error
 
 
 def _run_ray(
-    config, scenes: list[SceneInput], workers: int | None, address: str | None
+    config,
+    scenes: list[SceneInput],
+    workers: int | None,
+    address: str | None,
+    connect_timeout: float = RAY_CONNECT_TIMEOUT,
 ) -> list[SceneResult]:
     try:
         import ray
     except ImportError as error:
         raise MissingExtraError("ray", "--engine ray") from error
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        _connect_ray(ray, address, connect_timeout)
     remote = ray.remote(_run_chunk)
     config_ref = ray.put(config.to_dict())
     chunks = _chunks(scenes, workers or len(scenes))

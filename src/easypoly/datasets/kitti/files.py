@@ -212,6 +212,20 @@ def _wrap_angles(
     return alpha, np.where(keep, rotation_y, wrap_kitti_angle(rotation_y))
 
 
+def _check_dimensions(path: Path, dimensions: np.ndarray, rows: np.ndarray | None = None) -> None:
+    """InputError naming the first row (of ``rows``, default all) with a size that is not
+    positive (KITTI writes -1 only for DontCare regions)."""
+    bad = (dimensions <= 0).any(axis=1)
+    if rows is not None:
+        bad &= rows
+    if bad.any():
+        row = int(np.argmax(bad))
+        raise InputError(
+            f"{path}: data row {row + 1}: dimensions (h w l) must be positive, got "
+            f"{' '.join(f'{v:g}' for v in dimensions[row])}"
+        )
+
+
 def _label_table(path: Path, n_cols: tuple[int, ...]) -> KittiObjects:
     rows = _split_rows(path, None, n_cols)
     if not rows:
@@ -230,6 +244,7 @@ def _label_table(path: Path, n_cols: tuple[int, ...]) -> KittiObjects:
         _to_float(path, table, [17], "score")[:, 0] if width == 18 else np.full(len(rows), np.nan)
     )
     obj_type = table[:, 2].astype(str)
+    _check_dimensions(path, numeric[:, 9:12], obj_type != "DontCare")
     alpha, rotation_y = _wrap_angles(obj_type, numeric[:, 4], numeric[:, 15])
     return KittiObjects(
         frame=frame,
@@ -351,6 +366,7 @@ def _parse_detections(path: Path) -> KittiObjects:
     if np.any(frame < 0):
         raise InputError(f"{path}: data row {int(np.argmin(frame)) + 1}: negative frame")
     obj_type = np.array([DETECTION_TYPE_NAMES[int(t)] for t in type_id], dtype="<U16")
+    _check_dimensions(path, table[:, 7:10])
     alpha, rotation_y = _wrap_angles(obj_type, table[:, 14], table[:, 13])
     return KittiObjects(
         frame=frame,
@@ -385,12 +401,15 @@ def read_detection_split(
     sequences: list[str] | tuple[str, ...],
     types: tuple[str, ...] = ("Car", "Pedestrian", "Cyclist"),
     score: str = "auto",
+    raw_scores: dict[str, np.ndarray] | None = None,
 ) -> tuple[dict[str, KittiObjects], ScoreScale]:
     """The detections of several sequences from ``root/<Type>/<seq>.txt`` (a missing file =
-    none), with one score scale decided over all of them: ``({seq: rows}, scale)``.
+    none of that type), with one score scale decided over all of them: ``({seq: rows}, scale)``.
 
-    ``score``: one of :data:`SCORE_CHOICES` (module docstring). Raises InputError when none of
-    the type folders exists under ``root``.
+    ``score``: one of :data:`SCORE_CHOICES` (module docstring). ``raw_scores``: a dict that
+    receives, per sequence, the scores as written (row-aligned with the rows returned). Raises
+    InputError when none of the type folders exists under ``root``, or when a sequence has no
+    file in any of them (a wrong folder or seqmap; an empty file stands for no detections).
     """
     _check_score_choice(score)
     root = Path(root)
@@ -400,6 +419,13 @@ def read_detection_split(
         seq: [root / t / f"{seq}.txt" for t in types if (root / t / f"{seq}.txt").is_file()]
         for seq in sequences
     }
+    absent = [seq for seq, paths in files.items() if not paths]
+    if absent:
+        shown = ", ".join(absent[:5]) + (f" and {len(absent) - 5} more" if len(absent) > 5 else "")
+        raise InputError(
+            f"{root}: no detection file for sequence {shown} in {', '.join(types)} "
+            "(an empty file stands for a sequence without detections)"
+        )
     parsed = {seq: [(f, _parse_detections(f)) for f in paths] for seq, paths in files.items()}
     scale = _score_scale(
         [(f, objects.score) for parts in parsed.values() for f, objects in parts], score, root
@@ -408,6 +434,9 @@ def read_detection_split(
         seq: KittiObjects.concat([scale.apply(objects) for _, objects in parts])
         for seq, parts in parsed.items()
     }
+    if raw_scores is not None:
+        for seq, parts in parsed.items():
+            raw_scores[seq] = KittiObjects.concat([objects for _, objects in parts]).score
     return out, scale
 
 
@@ -417,7 +446,8 @@ def read_detection_dir(
     types: tuple[str, ...] = ("Car", "Pedestrian", "Cyclist"),
     score: str = "auto",
 ) -> KittiObjects:
-    """All detections of one sequence from ``root/<Type>/<sequence>.txt`` (a missing file = none).
+    """All detections of one sequence from ``root/<Type>/<sequence>.txt`` (a missing file =
+    none of that type; no file at all is an error).
 
     ``score`` as in :func:`read_detection_split`, decided over this sequence's files: for
     several sequences of one run use :func:`read_detection_split` (or force the scale it found,

@@ -60,17 +60,37 @@ def track_level_scores(objects: KittiObjects) -> KittiObjects:
     return replace(objects, score=np.round(mean / TRACK_SCORE_STEP) * TRACK_SCORE_STEP)
 
 
-def detector_scale_scores(objects: KittiObjects, score_scale: ScoreScale | None) -> KittiObjects:
-    """Rows with their scores back in the detector's scale: the logit of each score where
-    ``score_scale`` says the reader mapped logits through the sigmoid (clipped to
-    +-:data:`MAX_LOGIT`), unchanged otherwise. Row by row, so it keeps a score column online.
+def detector_scale_scores(
+    objects: KittiObjects,
+    score_scale: ScoreScale | None,
+    pairs: tuple[np.ndarray, np.ndarray] | None = None,
+) -> KittiObjects:
+    """Rows with their scores back in the detector's scale where ``score_scale`` says the reader
+    mapped logits through the sigmoid, unchanged otherwise. Row by row, so it keeps a score
+    column online.
+
+    ``pairs``: (scores as the tracker saw them, scores as written) of the sequence's detections;
+    a row whose score is exactly a detection's (the matched detection's score, kept while
+    predicted) gets that detection's score as written, bit for bit; the others get the logit
+    (clipped to +-:data:`MAX_LOGIT`).
     """
     if score_scale is None or score_scale.scale != "logit" or not len(objects.frame):
         return objects
     p = np.asarray(objects.score, dtype=np.float64)
     with np.errstate(divide="ignore"):
-        logit = np.log(p) - np.log1p(-p)
-    return replace(objects, score=np.clip(np.nan_to_num(logit), -MAX_LOGIT, MAX_LOGIT))
+        out = np.clip(np.nan_to_num(np.log(p) - np.log1p(-p)), -MAX_LOGIT, MAX_LOGIT)
+    if pairs is not None and len(pairs[0]):
+        seen, written = (np.asarray(a, dtype=np.float64) for a in pairs)
+        order = np.lexsort((written, seen))
+        seen, written = seen[order], written[order]
+        first = np.r_[True, seen[1:] != seen[:-1]]
+        last = np.r_[seen[1:] != seen[:-1], True]
+        keys, low, high = seen[first], written[first], written[last]
+        at = np.clip(np.searchsorted(keys, p), 0, len(keys) - 1)
+        # a value the tracker saw for two different written scores stays a logit
+        hit = (keys[at] == p) & (low[at] == high[at])
+        out = np.where(hit, low[at], out)
+    return replace(objects, score=out)
 
 
 def _track_mean_scores(objects: KittiObjects) -> np.ndarray:
@@ -218,9 +238,12 @@ class TrackRun:
 
 class SplitInputs(list):
     """What :func:`load_split_inputs` returns: a list of (sequence, n_frames, detections,
-    calibration), plus ``score_scale`` (:class:`ScoreScale`), how the scores were read."""
+    calibration), plus ``score_scale`` (:class:`ScoreScale`), how the scores were read, and
+    ``score_pairs``: per sequence, (detection scores as read, as written), for
+    :func:`detector_scale_scores`."""
 
     score_scale: ScoreScale
+    score_pairs: dict[str, tuple[np.ndarray, np.ndarray]]
 
 
 def load_split_inputs(
@@ -241,9 +264,13 @@ def load_split_inputs(
         if not calib_path.is_file():
             raise InputError(f"{calib_path}: calibration of sequence {seq} is missing")
         calibs[seq] = read_calib(calib_path)
-    detections, scale = read_detection_split(detections_dir, [s for s, _ in seqmap], score=score)
+    raw: dict[str, np.ndarray] = {}
+    detections, scale = read_detection_split(
+        detections_dir, [s for s, _ in seqmap], score=score, raw_scores=raw
+    )
     out = SplitInputs((seq, n, detections[seq], calibs[seq]) for seq, n in seqmap)
     out.score_scale = scale
+    out.score_pairs = {seq: (detections[seq].score, raw[seq]) for seq, _ in seqmap}
     return out
 
 
@@ -263,10 +290,11 @@ def track_split(
     already one per track unless ``offline.rescore.mode`` is none, made exact in binary).
     ``box2d``: the 2D boxes written (:data:`BOX2D_MODES`, see :func:`track_sequence`).
     ``score_out`` (:data:`SCORE_OUTPUTS`): ``"detector"`` writes each score in the detections'
-    own scale (:func:`detector_scale_scores` with ``inputs.score_scale``), before any
-    track-level averaging. Writes ``out_dir/<seq>.txt`` when ``out_dir`` is given. Returns
-    ({seq: rows}, TrackRun); TrackRun.seconds counts tracking (offline post-processing
-    included), no file I/O.
+    own scale (:func:`detector_scale_scores` with ``inputs.score_scale`` and
+    ``inputs.score_pairs``), before any track-level averaging. Writes ``out_dir/<seq>.txt``
+    and ``out_dir/config.yaml`` when ``out_dir`` is given, all together after the last
+    sequence (:func:`write_split_results`). Returns ({seq: rows}, TrackRun); TrackRun.seconds counts
+    tracking (offline post-processing included), no file I/O.
     """
     from easypoly.tracker import Tracker
 
@@ -275,6 +303,7 @@ def track_split(
     if score_out not in SCORE_OUTPUTS:
         raise ValueError(f"score_out must be one of {', '.join(SCORE_OUTPUTS)}, got {score_out!r}")
     scale = getattr(inputs, "score_scale", None) if score_out == "detector" else None
+    pairs = getattr(inputs, "score_pairs", {})
     tracker = Tracker(config)
     results, seconds, frames = {}, 0.0, 0
     for seq, n_frames, detections, calib in inputs:
@@ -282,9 +311,38 @@ def track_split(
         results[seq] = track_sequence(tracker, detections, n_frames, calib, box2d)
         seconds += time.perf_counter() - t0
         frames += n_frames
-        results[seq] = detector_scale_scores(results[seq], scale)
+        results[seq] = detector_scale_scores(results[seq], scale, pairs.get(seq))
         if scores == "track":
             results[seq] = track_level_scores(results[seq])
-        if out_dir is not None:
-            write_results(Path(out_dir) / f"{seq}.txt", results[seq])
+    if out_dir is not None:
+        write_split_results(out_dir, results, config)
     return results, TrackRun([s for s, *_ in inputs], frames, seconds)
+
+
+#: left in a results folder while :func:`write_split_results` renames its files into place:
+#: found afterwards, the run was killed there and the folder may mix two runs
+INCOMPLETE_MARKER = "INCOMPLETE"
+
+
+def write_split_results(
+    out_dir: str | os.PathLike[str], results: Mapping[str, KittiObjects], config=None
+) -> list[Path]:
+    """Write ``out_dir/<seq>.txt`` for every sequence and ``out_dir/config.yaml`` (``config``,
+    when given) as one set: all files are written as temporaries first and renamed together
+    (:class:`easypoly.io_utils.OutputSet`), with :data:`INCOMPLETE_MARKER` in the folder
+    meanwhile. An error or interruption before that leaves the folder as it was."""
+    from easypoly.io_utils import OutputSet
+
+    out = Path(out_dir)
+    marker_text = (
+        f"easypoly kitti track (pid {os.getpid()}) was stopped while renaming its results into "
+        "this folder: its files may mix two runs. Run it again.\n"
+    )
+    with OutputSet(marker=out / INCOMPLETE_MARKER, marker_text=marker_text) as outputs:
+        for seq, rows in results.items():
+            write_results(outputs.stage(out / f"{seq}.txt"), rows)
+        if config is not None:
+            from easypoly.config.loader import config_to_yaml
+
+            outputs.write_text(out / "config.yaml", config_to_yaml(config))
+        return outputs.commit()

@@ -99,28 +99,32 @@ def load_ground_truth(split: Split) -> dict[str, GroundTruthFrame]:
                 names.append(name)
             elif category == BIKE_RACK_CATEGORY:
                 racks.append(ann)
-        boxes = (
-            Boxes.from_nuscenes(
-                translation=np.array([a["translation"] for a in tracked], dtype=np.float64),
-                size=np.array([a["size"] for a in tracked], dtype=np.float64),
-                rotation=np.array([a["rotation"] for a in tracked], dtype=np.float64),
-                velocity=np.array(
-                    [_box_velocity(a, anns, stamp) for a in tracked], dtype=np.float64
-                ),
-                label=np.array([CLASS_ID[n] for n in names], dtype=np.int64),
+        try:  # the velocity is set after validation: NaN where the devkit gives none
+            boxes = (
+                Boxes.from_nuscenes(
+                    translation=[a["translation"] for a in tracked],
+                    size=[a["size"] for a in tracked],
+                    rotation=[a["rotation"] for a in tracked],
+                    label=np.array([CLASS_ID[n] for n in names], dtype=np.int64),
+                ).replace(
+                    velocity=np.array(
+                        [_box_velocity(a, anns, stamp) for a in tracked], dtype=np.float64
+                    ).reshape(-1, 2)
+                )
+                if tracked
+                else Boxes.empty()
             )
-            if tracked
-            else Boxes.empty()
-        )
-        rack_boxes = (
-            Boxes.from_nuscenes(
-                translation=np.array([a["translation"] for a in racks], dtype=np.float64),
-                size=np.array([a["size"] for a in racks], dtype=np.float64),
-                rotation=np.array([a["rotation"] for a in racks], dtype=np.float64),
-            ).box7()
-            if racks
-            else np.zeros((0, 7))
-        )
+            rack_boxes = (
+                Boxes.from_nuscenes(
+                    translation=[a["translation"] for a in racks],
+                    size=[a["size"] for a in racks],
+                    rotation=[a["rotation"] for a in racks],
+                ).box7()
+                if racks
+                else np.zeros((0, 7))
+            )
+        except InputError as error:
+            raise InputError(f"{ann_path}: sample {token}: {error}") from None
         out[token] = GroundTruthFrame(
             boxes=boxes,
             instance_tokens=[a["instance_token"] for a in tracked],

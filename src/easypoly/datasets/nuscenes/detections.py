@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from itertools import chain, repeat
 from operator import itemgetter
@@ -20,9 +21,14 @@ import numpy as np
 
 from easypoly.boxes import Boxes, wrap_angle, yaw_from_quaternion
 from easypoly.classes import CLASS_ID, NUSCENES_TRACKING_CLASSES
-from easypoly.datasets.nuscenes._json import gc_paused, load_json
+from easypoly.datasets.nuscenes._json import (
+    SAMPLE_TOKEN_KEY,
+    check_no_lost_records,
+    gc_paused,
+    load_json_counting,
+)
 from easypoly.datasets.nuscenes.tables import Split
-from easypoly.errors import InputError
+from easypoly.errors import InputError, InputWarning
 
 #: The ten nuScenes detection classes; those that are not tracking classes are dropped on read.
 DETECTION_CLASSES: tuple[str, ...] = (
@@ -53,12 +59,14 @@ class Detections:
 
     ``by_sample``: sample token -> Boxes (tracking classes only; an empty Boxes for samples absent
     from the file); ``dropped``: non-tracking class name -> number of boxes dropped;
-    ``meta``: the file's ``meta`` object.
+    ``meta``: the file's ``meta`` object; ``missing``: the split's sample tokens absent from the
+    file (in split order; read as frames without detections, with an :class:`InputWarning`).
     """
 
     by_sample: dict[str, Boxes]
     dropped: dict[str, int] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    missing: tuple[str, ...] = ()
 
 
 def check_top_level(data: object, path: Path) -> tuple[dict, dict]:
@@ -266,25 +274,49 @@ def boxes_by_sample(
 
 
 def read_detections(
-    path: str | os.PathLike[str], split: Split, *, ignore_other_samples: bool = False
+    path: str | os.PathLike[str],
+    split: Split,
+    *,
+    ignore_other_samples: bool = False,
+    logit_scores: bool = False,
 ) -> Detections:
     """Read and validate a detection submission for the samples of ``split``.
 
     Every record is validated (fields present, finite numbers, positive sizes, normalisable
-    quaternion, known class, sample token in the split); errors name the sample token and record
-    index. Boxes of non-tracking classes are dropped and counted. Samples of other splits raise,
-    unless ``ignore_other_samples`` (e.g. a full-val file read for a smaller split).
+    quaternion, known class, sample token in the split, a score in [0, 1] unless
+    ``logit_scores``, for a config whose ``preprocess.score_transform`` maps logits); errors
+    name the sample token and record index. A sample token repeated as a key is an error (JSON
+    readers would keep its last copy only). Boxes of non-tracking classes are dropped and
+    counted. Samples of other splits raise, unless ``ignore_other_samples`` (e.g. a full-val
+    file read for a smaller split). Split samples absent from the file are read as frames
+    without detections, with an :class:`~easypoly.errors.InputWarning` that counts them.
     """
     path = Path(path)
     with gc_paused():  # until the parsed file is freed: collecting it is slow and useless
-        results, meta = check_top_level(load_json(path), path)
-        detections = _detections(results, meta, path, split, ignore_other_samples)
+        data, key_count = load_json_counting(path, SAMPLE_TOKEN_KEY)
+        results, meta = check_top_level(data, path)
+        del data
+        detections = _detections(results, meta, path, split, ignore_other_samples, logit_scores)
+        check_no_lost_records(path, results, key_count)
         del results
+    if detections.missing:
+        n, total = len(detections.missing), len(split.sample_tokens)
+        warnings.warn(
+            f"{path}: {n} of the {total} samples of split {split.name!r} have no entry "
+            f"(first: {detections.missing[0]}); they are tracked as frames without detections",
+            InputWarning,
+            stacklevel=2,
+        )
     return detections
 
 
 def _detections(
-    results: dict, meta: dict, path: Path, split: Split, ignore_other_samples: bool
+    results: dict,
+    meta: dict,
+    path: Path,
+    split: Split,
+    ignore_other_samples: bool,
+    logit_scores: bool,
 ) -> Detections:
     index = split.sample_index
     tokens = [token for token in results if token in index]
@@ -303,6 +335,8 @@ def _detections(
         check_records(groups[first], tokens[first], path, "detection_name", DETECTION_CLASSES)
     if columns is None or columns.bad.any():
         raise_first_error(results, path, split, ignore_other_samples)
+    if not logit_scores:
+        _check_probabilities(columns, offsets, tokens, path)
 
     kept_offsets = np.concatenate([[0], np.cumsum(columns.kept)])[offsets]
     boxes = boxes_by_sample(tokens, kept_offsets, columns, _CLASS_ID_OF_CODE[columns.code])
@@ -311,6 +345,22 @@ def _detections(
         by_sample={token: boxes.get(token) or Boxes.empty() for token in split.sample_tokens},
         dropped=dict(sorted((DETECTION_CLASSES[c], n) for c, n in enumerate(dropped) if n)),
         meta=meta,
+        missing=tuple(token for token in split.sample_tokens if token not in results),
+    )
+
+
+def _check_probabilities(columns: Columns, offsets: np.ndarray, tokens: list, path: Path) -> None:
+    """InputError naming the first kept record whose score lies outside [0, 1]."""
+    score = columns.score
+    outside = (score < 0.0) | (score > 1.0)
+    if not outside.any():
+        return
+    row = int(np.flatnonzero(columns.kept)[np.argmax(outside)])  # index among all records
+    sample = int(np.searchsorted(offsets, row, side="right")) - 1
+    raise InputError(
+        f"{path}: sample {tokens[sample]} record {row - int(offsets[sample])}: detection_score "
+        f"{score[np.argmax(outside)]!r} is outside [0, 1]; the tracker's score thresholds are "
+        "probabilities (for logits, set preprocess.score_transform: sigmoid)"
     )
 
 

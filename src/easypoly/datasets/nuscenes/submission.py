@@ -4,6 +4,7 @@ perfect submissions built from the ground truth (for tests)."""
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, field
 from itertools import chain, repeat
 from operator import itemgetter
@@ -16,7 +17,12 @@ import yaml
 
 from easypoly.boxes import Boxes
 from easypoly.classes import CLASS_ID, CLASS_NAMES, NUSCENES_TRACKING_CLASSES
-from easypoly.datasets.nuscenes._json import gc_paused, load_json
+from easypoly.datasets.nuscenes._json import (
+    SAMPLE_TOKEN_KEY,
+    check_no_lost_records,
+    gc_paused,
+    load_json_counting,
+)
 from easypoly.datasets.nuscenes.annotations import load_ground_truth
 from easypoly.datasets.nuscenes.detections import (
     boxes_by_sample,
@@ -26,8 +32,8 @@ from easypoly.datasets.nuscenes.detections import (
     sample_offsets,
 )
 from easypoly.datasets.nuscenes.tables import Split, load_split
-from easypoly.errors import InputError
-from easypoly.io_utils import atomic_write_bytes, atomic_write_text
+from easypoly.errors import InputError, InputWarning
+from easypoly.io_utils import OutputSet
 from easypoly.tracks import TrackBoxes
 
 #: The official evaluation rejects samples with more boxes than this.
@@ -174,8 +180,21 @@ def _submission_json(
 
 def _yaml_text(config: dict) -> str:
     """YAML of a config dict (tuples and numpy values become plain lists and numbers)."""
-    plain = orjson.loads(orjson.dumps(config, option=orjson.OPT_SERIALIZE_NUMPY))
-    return yaml.safe_dump(plain, sort_keys=False)
+    return yaml.safe_dump(_plain(config), sort_keys=False)
+
+
+def _plain(value: object) -> object:
+    """Plain YAML-ready data; floats stay as they are (a JSON round trip would turn the
+    thresholds' -inf into null, which does not reload)."""
+    if isinstance(value, dict):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def write_submission(
@@ -192,7 +211,8 @@ def write_submission(
     Checks before writing anything: sample tokens in the split, only the 7 tracking classes,
     one box per tracking id per sample, no NaN/inf, positive sizes; keeps the ``max_boxes``
     highest-scoring boxes of a sample. Writes atomically; ``config`` (the resolved config), when
-    given, goes to :func:`config_path_for` beside it. Returns the path written.
+    given, goes to :func:`config_path_for` beside it, the two renamed into place together
+    (:class:`~easypoly.io_utils.OutputSet`). Returns the path written.
     """
     path = Path(path)
     index = split.sample_index
@@ -216,16 +236,33 @@ def write_submission(
     all_tracks = TrackBoxes(boxes, ids)
     keep = _top_scores(boxes.score, offsets, max_boxes)
     if not keep.all():
+        _warn_capped(path, tokens, np.diff(offsets), max_boxes)
         all_tracks = all_tracks.take(keep)
         offsets = np.concatenate([[0], np.cumsum(keep)])[offsets]
     config_text = None if config is None else _yaml_text(config)
     meta = DEFAULT_META if meta is None else meta
     with gc_paused():
         data = _submission_json(meta, tokens, offsets, all_tracks)
-    atomic_write_bytes(path, data)
-    if config_text is not None:
-        atomic_write_text(config_path_for(path), config_text)
+    # the submission and its config become visible together (io_utils.OutputSet): an
+    # interrupted run never leaves new tracks beside the previous run's config
+    with OutputSet() as outputs:
+        outputs.write_bytes(path, data)
+        if config_text is not None:
+            outputs.write_text(config_path_for(path), config_text)
+        outputs.commit()
     return path
+
+
+def _warn_capped(path: Path, tokens: list[str], counts: np.ndarray, max_boxes: int) -> None:
+    over = np.flatnonzero(counts > max_boxes)
+    warnings.warn(
+        f"{path}: {len(over)} samples have more than {max_boxes} tracked boxes (the "
+        f"evaluation's limit; most: {int(counts.max())} in sample {tokens[int(np.argmax(counts))]}"
+        f"); only the {max_boxes} highest-scoring of each are written, "
+        f"{int((counts[over] - max_boxes).sum())} boxes left out",
+        InputWarning,
+        stacklevel=3,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,25 +283,42 @@ def _id_name(track_id: object, token: str, index: int, path: Path) -> str:
     raise InputError(f"{path}: sample {token} record {index}: bad tracking_id {track_id!r}")
 
 
-def read_submission(path: str | os.PathLike[str], split: Split) -> Submission:
+def read_submission(
+    path: str | os.PathLike[str], split: Split, *, ignore_other_samples: bool = False
+) -> Submission:
     """Read and validate a tracking submission against what the official evaluation needs.
 
     Errors (naming the sample token and record index): a split sample missing, a sample outside
-    the split, more than 500 boxes, unknown class, bad field, duplicate tracking id in a sample.
+    the split (unless ``ignore_other_samples``: then an :class:`~easypoly.errors.InputWarning`
+    counts them, as the devkit ignores them on a custom split), a sample token repeated as a
+    key (JSON readers keep the last copy only), more than 500 boxes, unknown class, bad field,
+    duplicate tracking id in a sample.
     """
     path = Path(path)
     with gc_paused():  # until the parsed file is freed: collecting it is slow and useless
-        results, meta = check_top_level(load_json(path), path)
-        submission = _submission(results, meta, path, split)
+        data, key_count = load_json_counting(path, SAMPLE_TOKEN_KEY)
+        results, meta = check_top_level(data, path)
+        del data
+        check_no_lost_records(path, results, key_count)
+        submission = _submission(results, meta, path, split, ignore_other_samples)
         del results
     return submission
 
 
-def _submission(results: dict, meta: dict, path: Path, split: Split) -> Submission:
+def _submission(
+    results: dict, meta: dict, path: Path, split: Split, ignore_other_samples: bool
+) -> Submission:
     index = split.sample_index
-    for token in results:
-        if token not in index:
-            raise InputError(f"{path}: sample {token} is not in split {split.name!r}")
+    foreign = [token for token in results if token not in index]
+    if foreign and not ignore_other_samples:
+        raise InputError(f"{path}: sample {foreign[0]} is not in split {split.name!r}")
+    if foreign:
+        warnings.warn(
+            f"{path}: {len(foreign)} result samples are not in split {split.name!r} and are "
+            f"ignored (first: {foreign[0]})",
+            InputWarning,
+            stacklevel=3,
+        )
     tokens = split.sample_tokens
     groups = [results.get(token) for token in tokens]
     if any(g is None or len(g) > MAX_BOXES_PER_SAMPLE for g in groups):
