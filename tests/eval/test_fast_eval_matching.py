@@ -144,3 +144,24 @@ def test_class_metrics_match_devkit(data):
                 if not _same(r, m)
             ]
             assert not bad, (key, compiled, bad[:5])
+
+
+@pytest.mark.parametrize("use_numba", [False, True])
+def test_a_threshold_above_every_result_misses_everything(use_numba):
+    """At a threshold no result reaches, every ground-truth box is a miss and nothing is a
+    false positive, on both paths (the numba path once indexed an empty distance buffer)."""
+    from numba_switch import numba_enabled
+
+    from easypoly.eval.nuscenes_fast_match import MISS, accumulate
+
+    gt = BoxTable(
+        frame=np.array([0, 1]), xy=np.zeros((2, 2)), label=np.zeros(2, int),
+        track=np.array([0, 0]), score=np.full(2, -1.0),
+    )  # fmt: skip
+    pred = BoxTable(
+        frame=np.array([0, 1]), xy=np.full((2, 2), 0.1), label=np.zeros(2, int),
+        track=np.array([0, 0]), score=np.array([0.3, 0.3]),
+    )  # fmt: skip
+    with numba_enabled(use_numba):
+        acc = accumulate(gt, pred, np.array([0.5]))
+    assert acc.status.tolist() == [[MISS, MISS]] and acc.false_positives.tolist() == [0]

@@ -57,6 +57,8 @@ def combo_distances(
     size = k * n_cols
     d_off = np.cumsum(size) - size
     buf = np.empty(int(size.sum()))
+    if not len(k):  # no frame with both ground truth and an active result
+        return d_off, buf
     shape_key = k * (int(n_cols.max(initial=0)) + 1) + n_cols
     order = np.argsort(shape_key, kind="stable")
     key_sorted = shape_key[order]
