@@ -9,11 +9,14 @@ values and ``attribute_name`` as detectors publish them), then times, median of 
   per box);
 * ``read_submission`` of the file just written.
 
-It prints wall and CPU seconds (CPU time is the steadier figure on a shared machine).
+It prints wall and CPU seconds (CPU time is the steadier figure on a shared machine). With
+numba the readers and the writer take their fast path (``datasets.nuscenes._scan``);
+``--reference`` also times the reference path (orjson objects, numba off) on the same files.
 
 Usage::
 
     python benchmarks/io_speed.py [--scenes 150] [--samples 40] [--boxes 300] [--runs 3]
+        [--reference]
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import orjson
 
+from easypoly import _numba
 from easypoly.boxes import quaternion_from_yaw
 from easypoly.datasets.nuscenes import (
     DETECTION_CLASSES,
@@ -34,6 +38,7 @@ from easypoly.datasets.nuscenes import (
     read_submission,
     write_submission,
 )
+from easypoly.datasets.nuscenes.submission import warm_up_io
 from easypoly.datasets.nuscenes.tables import SceneInfo, Split
 from easypoly.tracks import TrackBoxes
 
@@ -111,7 +116,23 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=40)
     parser.add_argument("--boxes", type=int, default=300, help="mean raw boxes per sample")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument(
+        "--reference", action="store_true", help="also time the reference path (numba off)"
+    )
     args = parser.parse_args()
+    paths = [("fast path" if _numba.enabled() else "numba off", True)]
+    if args.reference and _numba.enabled():
+        paths.append(("reference", False))
+    for label, fast in paths:
+        _numba._state["enabled"] = fast
+        if fast:
+            warm_up_io()
+        print(f"--- {label}")
+        run(args)
+
+
+def run(args: argparse.Namespace) -> None:
+    """Time the three calls on files made for ``args``."""
 
     split = make_split(args.scenes, args.samples)
     with tempfile.TemporaryDirectory() as tmp:

@@ -48,7 +48,7 @@ def load_split(data: Path, seqmap_path: str, score: str = "auto") -> tuple[list,
 
 
 def train_thresholds(
-    config, data: Path, score: str = "auto", box2d: str = "projected", score_out: str = "tracker"
+    config, data: Path, score: str = "auto", box2d: str = "detection", score_out: str = "detector"
 ) -> dict[str, float]:
     """Per KITTI type, the best-MOTA track-score threshold (3D IoU 0.25) on the train split."""
     inputs, seqmap, labels = load_split(data, "splits/train.seqmap", score)
@@ -72,13 +72,13 @@ def main() -> int:
     )
     parser.add_argument(
         "--box2d",
-        default="projected",
+        default="detection",
         choices=BOX2D_MODES,
         help="result 2D boxes (as easypoly kitti track; detection for the ab3dmot preset)",
     )
     parser.add_argument(
         "--score-out",
-        default="tracker",
+        default="detector",
         choices=SCORE_OUTPUTS,
         help="scale of the written scores (as easypoly kitti track)",
     )

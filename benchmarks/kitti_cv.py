@@ -34,12 +34,17 @@ scores.)
 
 Global settings cannot differ by class, so the search keeps them fixed: NMS on with a per-class
 threshold (1.0: suppresses nothing), stage 2 on with a per-class threshold (-1: matches
-nothing), AB3DMOT's life-cycle rules. Tracking results are cached per configuration (one run
-over the ten sequences serves every fold)::
+nothing), AB3DMOT's life-cycle rules; the reference tracks exactly as preset ``ab3dmot``.
+Tracking results are cached per configuration (one run over the ten sequences serves every
+fold). One class per process, one process at a time (45, 28 and 15 minutes for car, pedestrian
+and cyclist on one core)::
 
-    python benchmarks/kitti_cv.py --classes car --out benchmarks/results/kitti_cv/car.json
-    python benchmarks/kitti_cv.py --merge benchmarks/results/kitti_cv \
-        --write-preset src/easypoly/config/presets/kitti.yaml
+    python benchmarks/kitti_cv.py --classes car      # then pedestrian, cyclist
+    python benchmarks/kitti_cv.py --reuse            # re-evaluate the recorded winners only
+    python benchmarks/kitti_cv.py --merge            # the adopted states as one resolved config
+
+The bundled ``kitti`` preset is the merged result written by hand as ``base: ab3dmot`` plus the
+adopted differences (it tracks identically; ``--write-preset`` writes the resolved form).
 """
 
 from __future__ import annotations
@@ -286,6 +291,17 @@ def cross_validate(runner: Runner, log=print, done: dict | None = None) -> dict:
             "gain_without": dict(zip(seqs, loo.tolist(), strict=True)),
             "final_in_sample": _short(final_fig),
         }
+    # the output choices of the adopted-if-adopted configuration, on all ten (in-sample)
+    out["output_choices"] = {}
+    for base_name, base in (("reference", REFERENCE[runner.cls]), ("final", final)):
+        for factor in ("score_out", "box2d"):
+            for value in FACTORS[factor]:
+                state = {**base, factor: value}
+                res = runner.results(state)
+                out["output_choices"][f"{base_name} {factor}={value}"] = {
+                    name: _short(runner.figures(res, seqs, exact))
+                    for name, exact in (("exact", True), ("protocol", False))
+                }
     ex = out["exact"]
     changed = _key(final) != _key(REFERENCE[runner.cls])
     adopt = changed and ex["cv_gain"] - ex["jackknife_se"] > 0
@@ -340,6 +356,10 @@ def main() -> int:
         done = json.loads(path.read_text()) if args.reuse and path.is_file() else None
         res = cross_validate(runner, log=lambda m: print(m, flush=True), done=done)
         res["seconds"] = time.perf_counter() - start
+        keys = ("configs_tracked", "evaluations", "track_seconds", "seconds")
+        res["search"] = (
+            done.get("search", {k: done[k] for k in keys}) if done else {k: res[k] for k in keys}
+        )
         path.write_text(json.dumps(res, indent=2))
         r, ex, pr = res["rule"], res["exact"], res["protocol"]
         print(

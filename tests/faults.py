@@ -49,8 +49,8 @@ def _install(hold: str, marks: Path) -> None:
 
         write_bytes, hold_forever = io_utils.OutputSet.write_bytes, _hold_forever(marks, "staged")
 
-        def held_write(self, target, data):
-            tmp = write_bytes(self, target, data)
+        def held_write(self, target, data, *args, **kwargs):
+            tmp = write_bytes(self, target, data, *args, **kwargs)
             hold_forever()
             return tmp
 

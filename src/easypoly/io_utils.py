@@ -323,11 +323,18 @@ class OutputSet:
         os.close(fd)
         return tmp
 
-    def write_bytes(self, target: str | os.PathLike[str], data: bytes) -> Path:
-        """Stage ``target`` with ``data`` (written and fsynced now); return the temporary."""
+    def write_bytes(
+        self, target: str | os.PathLike[str], data: bytes, desc: str | None = None
+    ) -> Path:
+        """Stage ``target`` with ``data`` (any bytes-like object; written and fsynced now);
+        return the temporary. ``desc``: show a progress bar with this label
+        (:mod:`easypoly.progress`; drawn only where bars are on)."""
         tmp = self.stage(target)
         with open(tmp, "wb") as handle:
-            handle.write(data)
+            if desc is None:
+                handle.write(data)
+            else:
+                _write_with_progress(handle, data, desc)
             handle.flush()
             os.fsync(handle.fileno())
         return tmp
@@ -382,3 +389,14 @@ def _fsync_file(path: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def _write_with_progress(handle, data, desc: str, step: int = 16 << 20) -> None:
+    """``handle.write(data)`` in pieces of ``step`` bytes, with a progress bar over them."""
+    from easypoly import progress
+
+    view = memoryview(data).cast("B")
+    with progress.bar(total=len(view), desc=desc, unit="B", unit_scale=True) as bar:
+        for start in range(0, len(view), step):
+            handle.write(view[start : start + step])
+            bar.update(len(view[start : start + step]))

@@ -66,8 +66,9 @@ def test_track_then_eval(tmp_path, capsys):
     assert set(res.obj_type) == {"Car", "Pedestrian"}
     assert len(np.unique(res.track_id)) == 3  # one id per object
     cars = res.take(res.obj_type == "Car")
-    assert np.all(cars.bbox[:, 3] - cars.bbox[:, 1] > 25)  # projected 2D boxes
-    assert np.all((res.score > 0) & (res.score <= 1))
+    assert np.all(cars.bbox[:, 3] - cars.bbox[:, 1] > 25)  # the detections' 2D boxes
+    # default --score-out detector: the detections' logits, bit for bit (matched every frame)
+    assert set(np.unique(res.score).tolist()) == {5.0, 7.0, 8.0}
     metrics = tmp_path / "metrics.json"
     capsys.readouterr()
     rc = main(
@@ -153,14 +154,14 @@ def test_track_scores_and_exact_means(tmp_path):
         [
             "kitti", "eval", "--labels", str(tmp_path / "labels"), "--results",
             str(tmp_path / "track"), "--seqmap", str(tmp_path / "seqmap"),
-            "--exact-means", "--hota-min-score", "car=2.0", "--out-metrics", str(metrics),
+            "--exact-means", "--hota-min-score", "car=9.0", "--out-metrics", str(metrics),
         ]
     )  # fmt: skip
     assert rc == 0
     data = json.loads(metrics.read_text())
     assert data["exact_means"] is True
     assert data["kitti_3d_mot"]["car"]["TP"] > 0
-    assert data["hota"]["car"]["HOTA"] == 0.0  # no car track has a mean score of 2
+    assert data["hota"]["car"]["HOTA"] == 0.0  # no car track has a mean score (logit) of 9
     assert data["hota"]["pedestrian"]["HOTA"] > 0.5  # no threshold for pedestrians
 
 
@@ -213,21 +214,29 @@ def test_probability_detector_tracks_like_its_logits(tmp_path, capsys):
     _rewrite_scores(logits, probs, sigmoid)
     seqmap, calib = tmp_path / "seqmap", tmp_path / "calib"
     capsys.readouterr()
-    assert _track(logits, tmp_path / "a", seqmap, calib) == 0
+    same = ("--score-out", "tracker")  # both written as probabilities
+    assert _track(logits, tmp_path / "a", seqmap, calib, *same) == 0
     assert "scores: logits (sigmoid applied; detected), range -0." in capsys.readouterr().out
-    assert _track(probs, tmp_path / "b", seqmap, calib) == 0
+    assert _track(probs, tmp_path / "b", seqmap, calib, *same) == 0
     assert "scores: probabilities (kept; detected), range 0.2942..1;" in capsys.readouterr().out
     a, b = (tmp_path / "a" / "0000.txt").read_text(), (tmp_path / "b" / "0000.txt").read_text()
     assert a == b and len(a.splitlines()) > 30
+    # by default each in its detector's scale: the same rows, logits beside probabilities
+    assert _track(logits, tmp_path / "g", seqmap, calib) == 0
+    assert _track(probs, tmp_path / "h", seqmap, calib) == 0
+    g, h = (read_results(tmp_path / x / "0000.txt") for x in "gh")
+    np.testing.assert_array_equal(g.location, h.location)
+    np.testing.assert_allclose(sigmoid(g.score), h.score, rtol=1e-12)
+    assert g.score.max() > 1.0 >= h.score.max()
     # forcing the wrong scale: a warning (logit on probabilities), an error (the reverse)
-    assert _track(probs, tmp_path / "c", seqmap, calib, "--score-scale", "logit") == 0
+    assert _track(probs, tmp_path / "c", seqmap, calib, "--score-scale", "logit", *same) == 0
     err = capsys.readouterr().err
     assert f"warning: {probs}: score='sigmoid' on scores that all lie in [0, 1]" in err
     assert (tmp_path / "c" / "0000.txt").read_text() != a  # squeezed into [0.5, 0.73]
     rc = _track(logits, tmp_path / "d", seqmap, calib, "--score-scale", "probability")
     assert rc == 2
     assert re.search(r"Car/0000.txt: data row 2: score \S+ is outside", capsys.readouterr().err)
-    rc = _track(probs, tmp_path / "e", seqmap, calib, "--score-scale", "probability")
+    rc = _track(probs, tmp_path / "e", seqmap, calib, "--score-scale", "probability", *same)
     assert rc == 0 and (tmp_path / "e" / "0000.txt").read_text() == a
     assert _track(probs, tmp_path / "f", seqmap, calib, "--score-scale", "raw") == 0
     assert "scores: raw values (no transform; forced)" in capsys.readouterr().out
@@ -244,9 +253,10 @@ def test_pointrcnn_as_probabilities_tracks_identically(tmp_path, capsys):
     _rewrite_scores(logits, probs, sigmoid, sequences=("0006", "0012"))
     calib = KITTI / "calib"
     capsys.readouterr()
-    assert _track(logits, tmp_path / "a", tmp_path / "seqmap", calib) == 0
+    same = ("--score-out", "tracker")  # both written as probabilities
+    assert _track(logits, tmp_path / "a", tmp_path / "seqmap", calib, *same) == 0
     assert "scores: logits (sigmoid applied; detected)" in capsys.readouterr().out
-    assert _track(probs, tmp_path / "b", tmp_path / "seqmap", calib) == 0
+    assert _track(probs, tmp_path / "b", tmp_path / "seqmap", calib, *same) == 0
     assert "scores: probabilities (kept; detected)" in capsys.readouterr().out
     for seq in ("0006", "0012"):
         a = (tmp_path / "a" / f"{seq}.txt").read_text()

@@ -140,9 +140,9 @@ def test_track_caps_workers_with_a_note(world, tmp_path, monkeypatch, capsys):
     used = []
     real = executors._run_process_pool
 
-    def spy(config, scenes, workers):
+    def spy(config, scenes, workers, *rest):
         used.append(workers)
-        return real(config, scenes, workers)
+        return real(config, scenes, workers, *rest)
 
     monkeypatch.setattr(executors, "_run_process_pool", spy)
     out = tmp_path / "t.json"

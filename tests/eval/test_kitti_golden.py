@@ -1,9 +1,11 @@
 """Golden KITTI accuracy check: the bundled ``kitti`` preset on the val split (real data).
 
-Tracks the 11 val sequences (PointRCNN detections) and evaluates them with the KITTI 3D MOT
-protocol at 3D IoU 0.25, with the per-frame and with the track-level score column. The figures
-must stay within a tolerance of the recorded ones (a regression check on accuracy, not a
-timing). Update GOLDEN only together with the preset.
+Tracks the 11 val sequences (PointRCNN detections) as ``easypoly kitti track`` does by default
+(scores in the detector's scale, the matched detections' 2D boxes) and evaluates them with the
+KITTI 3D MOT protocol at 3D IoU 0.25, with the per-frame and with the track-level score column.
+The figures must stay within a tolerance of the recorded ones (a regression check on accuracy,
+not a timing). Update GOLDEN only together with the preset (the cross-validated preset's one
+val run: README, "KITTI tracking").
 """
 
 import pytest
@@ -16,8 +18,8 @@ from easypoly.eval.kitti import evaluate_class
 
 #: score column -> class -> (sAMOTA, MOTA) in percent, benchmarks/kitti_bench.py, kitti preset.
 GOLDEN = {
-    "frame": {"car": (93.12, 87.76), "pedestrian": (76.82, 68.14), "cyclist": (85.40, 84.42)},
-    "track": {"car": (93.42, 87.76), "pedestrian": (78.12, 68.14), "cyclist": (92.93, 84.42)},
+    "frame": {"car": (93.21, 87.61), "pedestrian": (80.77, 70.69), "cyclist": (91.92, 83.75)},
+    "track": {"car": (93.91, 87.61), "pedestrian": (81.24, 70.69), "cyclist": (95.30, 83.75)},
 }
 TOLERANCE = 0.5  # percentage points
 
@@ -29,7 +31,9 @@ def test_kitti_preset_val_figures():
     inputs = load_split_inputs(
         KITTI / "detections" / "pointrcnn", KITTI / "splits" / "val.seqmap", KITTI / "calib"
     )
-    results, run = track_split(load_config("kitti"), inputs, None)
+    results, run = track_split(
+        load_config("kitti"), inputs, None, box2d="detection", score_out="detector"
+    )
     assert run.frames == 3908
     seqmap = [(s, n) for s, n, _, _ in inputs]
     labels = {s: read_labels(KITTI / "label_02" / f"{s}.txt") for s, _ in seqmap}

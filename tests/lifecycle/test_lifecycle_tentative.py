@@ -54,8 +54,9 @@ def test_deaths_matches_advance():
 
 
 def test_config_field_and_validation():
-    assert load_config("kitti").lifecycle.params("car").tentative_death == "first_miss"
-    cfg = load_config("kitti", {"lifecycle.tentative_death": "max_age"})
+    assert load_config("easypoly").lifecycle.params("car").tentative_death == "first_miss"
+    assert load_config("kitti").lifecycle.params("car").tentative_death == "max_age"  # AB3DMOT's
+    cfg = load_config("easypoly", {"lifecycle.tentative_death": "max_age"})
     assert cfg.lifecycle.params("pedestrian").tentative_death == "max_age"
     with pytest.raises(ValueError, match="tentative death"):
         LifecycleParams(tentative_death="never")

@@ -100,8 +100,9 @@ Tr_velo_to_cam: 0 -1 0 0 0 0 -1 0 1 0 0 0
 
 
 def test_kitti_track_offline_fills_a_short_gap_and_composes_with_track_scores(tmp_path):
-    """One car driving away, undetected in frames 10-13: online the tracker coasts 2 frames
-    (preset punish_num 2) and leaves 12-13 out; offline fills them (gap of 2 <= max_gap 3)."""
+    """One car driving away, undetected in frames 10-13: online the tracker coasts 1 frame
+    (kitti preset: punish_num 1, max_age 10) and leaves 11-13 out; offline fills them (gap of
+    3 <= max_gap 3)."""
     (tmp_path / "det" / "Car").mkdir(parents=True)
     (tmp_path / "calib").mkdir()
     (tmp_path / "calib" / "0000.txt").write_text(CALIB)
@@ -122,7 +123,7 @@ def test_kitti_track_offline_fills_a_short_gap_and_composes_with_track_scores(tm
         read_results(tmp_path / "on" / "0000.txt"),
         read_results(tmp_path / "off" / "0000.txt"),
     )
-    assert sorted(set(range(30)) - set(on.frame.tolist())) == [12, 13]
+    assert sorted(set(range(30)) - set(on.frame.tolist())) == [11, 12, 13]
     assert sorted(off.frame.tolist()) == list(range(30)) and len(set(off.track_id)) == 1
     assert len(set(off.score.tolist())) == 1  # --scores track: one exact score per track
     config = yaml.safe_load((tmp_path / "off" / "config.yaml").read_text())

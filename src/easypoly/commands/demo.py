@@ -7,12 +7,15 @@ used when available, the official devkit with ``--official``.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from easypoly.commands import config_help
+
+log = logging.getLogger("easypoly.demo")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,14 +56,16 @@ def _evaluate(world, results: Path, out_dir: Path, official: bool) -> tuple[dict
 
 def run(args: argparse.Namespace) -> int:
     """Run the command."""
+    from easypoly import progress
     from easypoly.commands.track import scene_inputs
     from easypoly.config import load_config, parse_overrides
     from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
+    from easypoly.datasets.nuscenes.submission import warm_up_io
     from easypoly.datasets.sim import simulate_world
     from easypoly.eval.report import format_metrics_table
     from easypoly.io_utils import check_output_dir
     from easypoly.pipeline.executors import plan_workers, run_scenes
-    from easypoly.pipeline.scene import assign_global_ids
+    from easypoly.pipeline.scene import assign_global_ids, warm_up
 
     if args.keep:
         check_output_dir(args.keep, "--keep")  # before any work
@@ -73,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
             root / "world", scenes=args.scenes, samples=args.samples, seed=args.seed
         )
         t1 = clock()
+        # numba compiles its kernels on their first call (about a minute on a fresh install,
+        # then a fraction of a second from its cache): timed apart from reading and tracking
+        compile_s = warm_up_io()
+        t1c = clock()
         split = load_split(world.dataroot, world.version, world.split)
         detections = read_detections(world.detections_path, split)
         scenes = scene_inputs(split, detections)
@@ -81,7 +90,13 @@ def run(args: argparse.Namespace) -> int:
         if note:
             print(f"easypoly demo: note: {note}", file=sys.stderr)
         engine = "serial" if workers == 1 else "process"
-        results = run_scenes(config, scenes, engine=engine, workers=workers)
+        compile_s += warm_up(config, scenes[0] if scenes else None)
+        log.info("numba warm-up (compilation or cache load) %.2f s", compile_s)
+        t2c = clock()
+        with progress.bar(total=len(scenes), desc="tracking", unit="scene") as bar:
+            results = run_scenes(
+                config, scenes, engine=engine, workers=workers, progress=bar.update
+            )
         t3 = clock()
         out = root / "tracks.json"
         write_submission(out, split, assign_global_ids(results), config=config.to_dict())
@@ -89,15 +104,16 @@ def run(args: argparse.Namespace) -> int:
         summary, evaluator = _evaluate(world, out, root / "eval", args.official)
         t5 = clock()
         frames = len(split.sample_tokens)
+        read_s, track_s = t2 - t1c, t3 - t2c
         print(
             f"easypoly demo: {args.scenes} simulated scenes x {args.samples} samples "
             f"(seed {args.seed}), config {args.config!r}, {evaluator}"
         )
         print(format_metrics_table(summary))
         print(
-            f"simulate {t1 - t0:.1f} s, read {t2 - t1:.1f} s, track {t3 - t2:.2f} s "
-            f"({frames / max(t3 - t2, 1e-9):.0f} frames/s), write {t4 - t3:.1f} s, "
-            f"evaluate {t5 - t4:.1f} s"
+            f"simulate {t1 - t0:.1f} s, read {read_s:.1f} s, numba compile {compile_s:.1f} s, "
+            f"track {track_s:.2f} s ({frames / max(track_s, 1e-9):.0f} frames/s), "
+            f"write {t4 - t3:.1f} s, evaluate {t5 - t4:.1f} s"
         )
         if args.keep:
             print(f"outputs kept in {root}", file=sys.stderr)

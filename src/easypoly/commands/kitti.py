@@ -4,13 +4,15 @@
 reads ``DIR/{Car,Pedestrian,Cyclist}/<seq>.txt`` (PointRCNN CSV; ``--score-scale auto`` keeps
 probability scores and maps logits through the sigmoid, deciding once over all files), tracks
 each sequence of the seqmap at 10 Hz in the ground-plane frame (camera axes permuted, no ego
-motion), and writes ``OUT/<seq>.txt`` in the KITTI tracking result format with 2D boxes
-projected through the sequence's P2, plus the resolved configuration as ``OUT/config.yaml``.
+motion), and writes ``OUT/<seq>.txt`` in the KITTI tracking result format, plus the resolved
+configuration as ``OUT/config.yaml``. By default the result files are written as AB3DMOT's are
+(the cross-validated ``kitti`` preset's output, see the README): each row's 2D box is that of
+the detection last matched to its track (``--box2d projected``: the 3D box projected through
+the sequence's P2) and its score is in the detector's scale (``--score-out detector``: the
+sigmoid undone where the reader applied it; ``tracker``: the tracker's probabilities).
 
 ``--scores track`` writes each track's mean score in all of its rows instead of the score of
-each frame (see :func:`easypoly.datasets.kitti.run.track_level_scores`); ``--box2d detection``
-writes the 2D box of the detection last matched to each track instead of the projection (as
-AB3DMOT's files do; preset ``ab3dmot``).
+each frame (see :func:`easypoly.datasets.kitti.run.track_level_scores`).
 
 ``easypoly kitti eval --labels DIR --results DIR --seqmap FILE [--iou 0.25] [--exact-means]``
 prints the KITTI 3D MOT figures (AB3DMOT protocol) per class and HOTA for car and pedestrian
@@ -60,17 +62,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     track.add_argument(
         "--box2d",
         choices=BOX2D_MODES,
-        default="projected",
-        help="2D boxes: projected from the 3D boxes (default), or the 2D box of the detection "
-        "last matched to each track (AB3DMOT's result files)",
+        default="detection",
+        help="2D boxes: the 2D box of the detection last matched to each track (default, as "
+        "AB3DMOT's result files; the cross-validated kitti preset's choice), or projected from "
+        "the 3D boxes",
     )
     track.add_argument(
         "--score-out",
         choices=SCORE_OUTPUTS,
-        default="tracker",
-        help="scale of the written scores: the tracker's (default, probabilities), or the "
-        "detector's (the sigmoid undone where --score-scale applied it: PointRCNN's logits, "
-        "as AB3DMOT writes them); row by row, so the frame column stays online",
+        default="detector",
+        help="scale of the written scores: the detector's (default: the sigmoid undone where "
+        "--score-scale applied it, PointRCNN's logits bit for bit, as AB3DMOT writes them), or "
+        "the tracker's (probabilities); row by row, so the frame column stays online",
     )
     track.add_argument(
         "--score-scale",

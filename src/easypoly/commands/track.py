@@ -7,10 +7,13 @@ Writes the tracking submission to ``--out`` and the resolved configuration besid
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 
 from easypoly.commands import config_help
+
+log = logging.getLogger("easypoly.track")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,13 +79,14 @@ def scene_inputs(split, detections) -> list:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command."""
+    from easypoly import progress
     from easypoly.config import load_config, parse_overrides
     from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
-    from easypoly.datasets.nuscenes.submission import config_path_for
+    from easypoly.datasets.nuscenes.submission import config_path_for, warm_up_io
     from easypoly.errors import EasyPolyError
     from easypoly.io_utils import check_input_file, check_output_file
     from easypoly.pipeline.executors import plan_workers, probe_ray_address, run_scenes
-    from easypoly.pipeline.scene import assign_global_ids
+    from easypoly.pipeline.scene import assign_global_ids, warm_up
 
     engine = args.engine or ("serial" if args.workers == 1 else "process")
     if args.address is not None and engine != "ray":
@@ -101,39 +105,52 @@ def run(args: argparse.Namespace) -> int:
     if args.offline:
         overrides["offline.enabled"] = True
     config = load_config(args.config, overrides)
+    log.info("config %s%s", args.config, f" with {len(overrides)} overrides" if overrides else "")
+    compile_s = warm_up_io()  # numba's JIT compilation (or cache load): not the reading
     start = time.perf_counter()
     split = load_split(args.dataroot, args.version, args.split)
+    log.info("split %s: %d scenes, %d samples", split.name, len(split.scenes),
+             len(split.sample_tokens))  # fmt: skip
     logits = config.preprocess.score_transform == "sigmoid"
     detections = read_detections(args.detections, split, logit_scores=logits)
     read_s = time.perf_counter() - start
     scenes = scene_inputs(split, detections)
     n_frames = sum(len(scene.frames) for scene in scenes)
+    log.info("read %d detections in %.2f s", sum(map(len, detections.by_sample.values())), read_s)
     workers, note = plan_workers(args.workers, len(scenes), engine, n_frames)
     if note and not args.quiet:
         print(f"easypoly track: note: {note}", file=sys.stderr)
     if engine == "process" and workers == 1:
         engine = "serial"
+    if engine != "ray":  # Ray's workers compile for themselves
+        compile_s += warm_up(config, scenes[0] if scenes else None)
+    log.info("numba warm-up (compilation or cache load) %.2f s; engine %s, %d workers",
+             compile_s, engine, workers)  # fmt: skip
     start = time.perf_counter()
-    results = run_scenes(
-        config,
-        scenes,
-        engine=engine,
-        workers=workers,
-        address=args.address,
-        connect_timeout=args.ray_timeout,
-    )
+    with progress.bar(total=len(scenes), desc="tracking", unit="scene") as bar:
+        results = run_scenes(
+            config,
+            scenes,
+            engine=engine,
+            workers=workers,
+            address=args.address,
+            connect_timeout=args.ray_timeout,
+            progress=bar.update,
+        )
     track_s = time.perf_counter() - start
     tracks = assign_global_ids(results)
     start = time.perf_counter()
     write_submission(args.out, split, tracks, config=config.to_dict())
     write_s = time.perf_counter() - start
+    log.info("wrote %s and %s in %.2f s", args.out, config_path_for(args.out), write_s)
     if not args.quiet:
         frames = len(tracks)
         print(
             f"tracked {len(scenes)} scenes, {frames} frames in {track_s:.2f} s "
             f"({frames / max(track_s, 1e-9):.0f} frames/s, engine {engine}"
             f"{f', {workers} workers' if engine == 'process' else ''}); "
-            f"read {read_s:.2f} s, wrote {write_s:.2f} s -> {args.out}",
+            f"read {read_s:.2f} s, numba warm-up {compile_s:.2f} s, wrote {write_s:.2f} s "
+            f"-> {args.out}",
             file=sys.stderr,
         )
     return 0

@@ -296,13 +296,20 @@ def summarize(per_class: dict[str, dict[str, np.ndarray]]) -> dict:
     return summary
 
 
-def metrics_from_prepared(prepared: Prepared) -> tuple[dict, dict]:
-    """(summary without ``eval_time`` / ``meta``, per-class metric data) of prepared boxes."""
+def metrics_from_prepared(prepared: Prepared, *, show_progress: bool = False) -> tuple[dict, dict]:
+    """(summary without ``eval_time`` / ``meta``, per-class metric data) of prepared boxes;
+    ``show_progress``: a bar over the classes (where bars are on, :mod:`easypoly.progress`)."""
+    from easypoly import progress
+
     per_class = {}
-    for c, name in enumerate(NUSCENES_TRACKING_CLASSES):
-        per_class[name] = class_metric_data(
-            prepared.gt.take(prepared.gt.label == c), prepared.pred.take(prepared.pred.label == c)
-        )
+    n = len(NUSCENES_TRACKING_CLASSES)
+    with progress.bar(total=n, desc="evaluating", unit="class", show=show_progress) as bar:
+        for c, name in enumerate(NUSCENES_TRACKING_CLASSES):
+            per_class[name] = class_metric_data(
+                prepared.gt.take(prepared.gt.label == c),
+                prepared.pred.take(prepared.pred.label == c),
+            )
+            bar.update()
     return summarize(per_class), per_class
 
 
@@ -323,7 +330,7 @@ def evaluate_fast(
     """
     start = time.perf_counter()
     prepared = prepare(dataroot, version, split, results_path)
-    summary, per_class = metrics_from_prepared(prepared)
+    summary, per_class = metrics_from_prepared(prepared, show_progress=True)
     summary["eval_time"] = time.perf_counter() - start
     summary["meta"] = prepared.meta
     if out_dir is not None:

@@ -23,12 +23,15 @@ import sys
 import threading
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from easypoly.errors import EasyPolyError, MissingExtraError
 from easypoly.pipeline.scene import SceneInput, SceneResult, as_config, run_scene
 
 ENGINES = ("serial", "process", "ray")
+
+#: ``run_scenes(progress=...)``: called with the number of scenes just finished
+Progress = Callable[[int], object]
 
 
 class SceneError(EasyPolyError):
@@ -56,9 +59,16 @@ def _run_one(config, scene: SceneInput) -> SceneResult:
         ) from error
 
 
-def _run_chunk(config, scenes: list[SceneInput]) -> list[SceneResult]:
+def _run_chunk(
+    config, scenes: list[SceneInput], progress: Progress | None = None
+) -> list[SceneResult]:
     config = as_config(config)
-    return [_run_one(config, scene) for scene in scenes]
+    results = []
+    for scene in scenes:
+        results.append(_run_one(config, scene))
+        if progress is not None:
+            progress(1)
+    return results
 
 
 #: the default pool runs serially below this many frames: starting workers (each loads the
@@ -132,6 +142,7 @@ def run_scenes(
     workers: int | None = None,
     address: str | None = None,
     connect_timeout: float = RAY_CONNECT_TIMEOUT,
+    progress: Progress | None = None,
 ) -> list[SceneResult]:
     """Track every scene; return the results in the order of ``scenes``.
 
@@ -141,6 +152,10 @@ def run_scenes(
     :func:`plan_workers`); for ``ray`` the number of tasks the scenes are split into (default:
     one task per scene). ``address``: the Ray cluster to join (``None`` starts or reuses a local
     instance); ``connect_timeout``: seconds to reach it before an :class:`EasyPolyError`.
+
+    ``progress``: called in this thread with the number of scenes just finished (1 after each
+    scene when serial; a chunk's scenes when a worker or Ray task returns it), e.g. a progress
+    bar's ``update``; it sees every scene once and changes nothing in the results.
     """
     if engine not in ENGINES:
         raise EasyPolyError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
@@ -154,11 +169,11 @@ def run_scenes(
         n_frames = sum(len(scene.frames) for scene in scenes)
         workers, _ = plan_workers(workers, len(scenes), "process", n_frames)
         if workers > 1 and len(scenes) > 1:
-            return _run_process_pool(config, scenes, workers)
+            return _run_process_pool(config, scenes, workers, progress)
         engine = "serial"
     if engine == "serial":
-        return _run_chunk(config, scenes)
-    return _run_ray(config, scenes, workers, address, connect_timeout)
+        return _run_chunk(config, scenes, progress)
+    return _run_ray(config, scenes, workers, address, connect_timeout, progress)
 
 
 # ----------------------------------------------------------------------------- process pool
@@ -210,9 +225,30 @@ def _stop_pool(pool) -> None:
             process.join(1.0)
 
 
-def _run_process_pool(config, scenes: list[SceneInput], workers: int) -> list[SceneResult]:
+def _in_order(n: int, get, is_done, wait_some, size, progress: Progress | None) -> list:
+    """The results of ``n`` pending jobs (each a list: ``get(j)``, which blocks until job j is
+    done and raises its error), concatenated in job order: the first failure in that order
+    raises once the jobs before it have succeeded, as collecting them one by one would.
+    Meanwhile ``progress`` gets ``size(j)`` for each job as it finishes, in whatever order they
+    do: ``is_done(j)`` says whether job j is done, ``wait_some(pending)`` blocks until some of
+    the ``pending`` jobs are and returns them."""
+    results: list = []
+    pending = set(range(n))
+    for k in range(n):
+        while progress is not None and k in pending:
+            done = [k] if is_done(k) else wait_some(pending)
+            for j in done:
+                pending.discard(j)
+                progress(size(j))
+        results.extend(get(k))
+    return results
+
+
+def _run_process_pool(
+    config, scenes: list[SceneInput], workers: int, progress: Progress | None = None
+) -> list[SceneResult]:
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     # Several chunks per worker balance uneven scenes while keeping pickling overhead low.
@@ -233,7 +269,15 @@ def _run_process_pool(config, scenes: list[SceneInput], workers: int) -> list[Sc
     try:
         plain = config.to_dict()
         futures = [pool.submit(_run_chunk, plain, chunk) for chunk in chunks]
-        results = [result for future in futures for result in future.result()]
+
+        def wait_some(pending: set[int]) -> list[int]:
+            done, _ = wait([futures[j] for j in pending], return_when=FIRST_COMPLETED)
+            return [j for j in pending if futures[j] in done]
+
+        results = _in_order(
+            len(futures), lambda j: futures[j].result(), lambda j: futures[j].done(),
+            wait_some, lambda j: len(chunks[j]), progress,
+        )  # fmt: skip
     except BrokenProcessPool as error:
         _stop_pool(pool)
         raise EasyPolyError(
@@ -321,6 +365,7 @@ def _run_ray(
     workers: int | None,
     address: str | None,
     connect_timeout: float = RAY_CONNECT_TIMEOUT,
+    progress: Progress | None = None,
 ) -> list[SceneResult]:
     try:
         import ray
@@ -333,7 +378,20 @@ def _run_ray(
     chunks = _chunks(scenes, workers or len(scenes))
     refs = [remote.remote(config_ref, chunk) for chunk in chunks]
     try:
-        return [result for part in ray.get(refs) for result in part]
+        if progress is None:
+            return [result for part in ray.get(refs) for result in part]
+        finished: set[int] = set()
+        position = {ref: j for j, ref in enumerate(refs)}
+
+        def wait_some(pending: set[int]) -> list[int]:
+            done, _ = ray.wait([refs[j] for j in pending], num_returns=1)
+            finished.update(position[ref] for ref in done)
+            return [position[ref] for ref in done]
+
+        return _in_order(
+            len(refs), lambda j: ray.get(refs[j]), finished.__contains__, wait_some,
+            lambda j: len(chunks[j]), progress,
+        )  # fmt: skip
     except ray.exceptions.RayTaskError as error:
         cause = getattr(error, "cause", None)
         if isinstance(cause, SceneError):

@@ -85,6 +85,29 @@ def run_scene(config: TrackerConfig | Mapping[str, Any], scene: SceneInput) -> S
     return SceneResult(scene.name, scene.sample_tokens, tracks, tracker.num_ids_issued)
 
 
+def warm_up(
+    config: TrackerConfig | Mapping[str, Any], scene: SceneInput | None, frames: int = 10
+) -> float:
+    """Compile (or load from numba's cache) the kernels that tracking with ``config`` runs, by
+    tracking the first ``frames`` frames of ``scene`` once and throwing the tracks away; the
+    seconds it took (0 without numba or a scene). Call it before timing the tracking, so that
+    compilation is not counted as tracking; process-pool workers forked afterwards inherit the
+    compiled kernels. Changes no result: :func:`run_scene` is pure."""
+    from easypoly import _numba
+
+    if scene is None or not _numba.enabled() or not scene.frames:
+        return 0.0
+    import time
+
+    start = time.perf_counter()
+    k = min(frames, len(scene.frames))
+    run_scene(
+        config,
+        SceneInput(scene.name, scene.sample_tokens[:k], scene.timestamps[:k], scene.frames[:k]),
+    )
+    return time.perf_counter() - start
+
+
 def assign_global_ids(results: list[SceneResult]) -> dict[str, TrackBoxes]:
     """Merge scene results in the given order into ``{sample_token: TrackBoxes}``.
 

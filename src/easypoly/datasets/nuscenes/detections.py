@@ -8,6 +8,7 @@ Format (as published by CenterPoint and others)::
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import warnings
@@ -23,9 +24,13 @@ from easypoly.boxes import Boxes, wrap_angle, yaw_from_quaternion
 from easypoly.classes import CLASS_ID, NUSCENES_TRACKING_CLASSES
 from easypoly.datasets.nuscenes._json import (
     SAMPLE_TOKEN_KEY,
+    ScannedFile,
     check_no_lost_records,
     gc_paused,
-    load_json_counting,
+    map_input,
+    parse_json_counting,
+    read_input,
+    scan_file,
 )
 from easypoly.datasets.nuscenes.tables import Split
 from easypoly.errors import InputError, InputWarning
@@ -51,6 +56,8 @@ _CHUNK = 2048
 #: Per detection-class code: whether it is a tracking class, and its class id (-1: none).
 _IS_TRACKING = np.array([n in NUSCENES_TRACKING_CLASSES for n in DETECTION_CLASSES])
 _CLASS_ID_OF_CODE = np.array([CLASS_ID.get(n, -1) for n in DETECTION_CLASSES], dtype=np.int64)
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,13 +299,21 @@ def read_detections(
     without detections, with an :class:`~easypoly.errors.InputWarning` that counts them.
     """
     path = Path(path)
-    with gc_paused():  # until the parsed file is freed: collecting it is slow and useless
-        data, key_count = load_json_counting(path, SAMPLE_TOKEN_KEY)
-        results, meta = check_top_level(data, path)
-        del data
-        detections = _detections(results, meta, path, split, ignore_other_samples, logit_scores)
-        check_no_lost_records(path, results, key_count)
-        del results
+    scanned = scan_file(
+        map_input(path), "detection_name", DETECTION_CLASSES, desc=f"reading {path.name}"
+    )
+    detections = None
+    if isinstance(scanned, ScannedFile):
+        detections = _detections_from_scan(scanned, split, ignore_other_samples, logit_scores)
+        if detections is None:
+            log.debug("%s: the fast reader found a problem; the reference reader names it", path)
+    else:
+        log.debug("%s: read by the reference reader (%s)", path, scanned)
+    del scanned
+    if detections is None:
+        raw = read_input(path)
+        detections = _read_reference(raw, path, split, ignore_other_samples, logit_scores)
+        del raw
     if detections.missing:
         n, total = len(detections.missing), len(split.sample_tokens)
         warnings.warn(
@@ -308,6 +323,85 @@ def read_detections(
             stacklevel=2,
         )
     return detections
+
+
+def _read_reference(
+    raw: bytes, path: Path, split: Split, ignore_other_samples: bool, logit_scores: bool
+) -> Detections:
+    """The reference reader: orjson's objects, validated column by column, and record by
+    record where a check fails (for the message)."""
+    with gc_paused():  # until the parsed file is freed: collecting it is slow and useless
+        data, key_count = parse_json_counting(raw, path, SAMPLE_TOKEN_KEY)
+        results, meta = check_top_level(data, path)
+        del data
+        detections = _detections(results, meta, path, split, ignore_other_samples, logit_scores)
+        check_no_lost_records(path, results, key_count)
+        del results
+    return detections
+
+
+def bad_rows(translation, size, rotation, velocity, score) -> np.ndarray:
+    """Rows failing a value check: a non-finite number, a non-positive size, a quaternion of
+    (near) zero norm (the checks of :func:`_chunk_columns`)."""
+    bad = ~(
+        np.isfinite(translation).all(1)
+        & np.isfinite(size).all(1)
+        & np.isfinite(rotation).all(1)
+        & np.isfinite(velocity).all(1)
+        & np.isfinite(score)
+    )
+    bad |= (size <= 0).any(1)
+    bad |= np.sqrt(np.einsum("ij,ij->i", rotation, rotation)) < _MIN_QUATERNION_NORM
+    return bad
+
+
+def in_split_rows(scanned: ScannedFile, split: Split) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(the file's tokens that are in ``split``, their record counts, a row mask of their
+    records) of a scanned file, in file order."""
+    index = split.sample_index
+    inside = np.fromiter((t in index for t in scanned.tokens), bool, len(scanned.tokens))
+    tokens = [t for t, k in zip(scanned.tokens, inside.tolist(), strict=True) if k]
+    return tokens, scanned.counts[inside], np.repeat(inside, scanned.counts)
+
+
+def _detections_from_scan(
+    scanned: ScannedFile, split: Split, ignore_other_samples: bool, logit_scores: bool
+) -> Detections | None:
+    """The detections of a file read by the fast path, or None when the reference path must
+    read it (to raise the error it finds: every check of :func:`_detections` and of
+    :func:`~._json.check_no_lost_records` is made here, without the messages)."""
+    n_records = len(scanned.score)
+    if len(set(scanned.tokens)) != len(scanned.tokens) or scanned.key_count > n_records:
+        return None  # a repeated sample or key
+    tokens, counts, rows = in_split_rows(scanned, split)
+    if len(tokens) != len(scanned.tokens) and not ignore_other_samples:
+        return None
+    columns = [scanned.translation, scanned.size, scanned.rotation, scanned.velocity]
+    columns += [scanned.score, scanned.code]
+    if len(tokens) != len(scanned.tokens):
+        columns = [c[rows] for c in columns]
+    translation, size, rotation, velocity, score, code = columns
+    if bad_rows(translation, size, rotation, velocity, score).any():
+        return None
+    kept = _IS_TRACKING[code]
+    if not logit_scores and ((score[kept] < 0.0) | (score[kept] > 1.0)).any():
+        return None
+    dropped = np.bincount(code[~kept], minlength=len(DETECTION_CLASSES)).tolist()
+    if not kept.all():
+        translation, size, rotation, velocity, score, code = (
+            c[kept] for c in (translation, size, rotation, velocity, score, code)
+        )
+    offsets = sample_offsets(counts.tolist())
+    kept_offsets = np.concatenate([[0], np.cumsum(kept)])[offsets]
+    columns = Columns(translation, size, rotation, velocity, score, code, kept, kept, kept)
+    boxes = boxes_by_sample(tokens, kept_offsets, columns, _CLASS_ID_OF_CODE[code])
+    present = set(scanned.tokens)
+    return Detections(
+        by_sample={token: boxes.get(token) or Boxes.empty() for token in split.sample_tokens},
+        dropped=dict(sorted((DETECTION_CLASSES[c], n) for c, n in enumerate(dropped) if n)),
+        meta=scanned.meta,
+        missing=tuple(token for token in split.sample_tokens if token not in present),
+    )
 
 
 def _detections(

@@ -3,6 +3,7 @@ perfect submissions built from the ground truth (for tests)."""
 
 from __future__ import annotations
 
+import logging
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -19,12 +20,18 @@ from easypoly.boxes import Boxes
 from easypoly.classes import CLASS_ID, CLASS_NAMES, NUSCENES_TRACKING_CLASSES
 from easypoly.datasets.nuscenes._json import (
     SAMPLE_TOKEN_KEY,
+    ScannedFile,
     check_no_lost_records,
     gc_paused,
-    load_json_counting,
+    map_input,
+    parse_json_counting,
+    read_input,
+    scan_file,
 )
 from easypoly.datasets.nuscenes.annotations import load_ground_truth
 from easypoly.datasets.nuscenes.detections import (
+    Columns,
+    bad_rows,
     boxes_by_sample,
     check_records,
     check_top_level,
@@ -35,6 +42,8 @@ from easypoly.datasets.nuscenes.tables import Split, load_split
 from easypoly.errors import InputError, InputWarning
 from easypoly.io_utils import OutputSet
 from easypoly.tracks import TrackBoxes
+
+log = logging.getLogger(__name__)
 
 #: The official evaluation rejects samples with more boxes than this.
 MAX_BOXES_PER_SAMPLE = 500
@@ -135,12 +144,69 @@ _RECORD = (
 _NAME_JSON = [orjson.dumps(name) for name in CLASS_NAMES]
 
 
+#: the record text around its values, as the numba assembler takes it (see _RECORD)
+_PIECES = (
+    b'{"sample_token":', b',"translation":[', b'],"size":[', b'],"rotation":[',
+    b'],"velocity":[', b'],"tracking_id":"', b'","tracking_name":', b',"tracking_score":', b"}",
+)  # fmt: skip
+
+
+def _table(items: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    offsets = np.cumsum([0] + [len(b) for b in items]).astype(np.int64)
+    return np.frombuffer(b"".join(items), dtype=np.uint8), offsets
+
+
+def _text(array: np.ndarray) -> np.ndarray:
+    """orjson's JSON text of a numpy array, as uint8."""
+    data = orjson.dumps(np.ascontiguousarray(array), option=orjson.OPT_SERIALIZE_NUMPY)
+    return np.frombuffer(data, dtype=np.uint8)
+
+
 def _submission_json(
     meta: dict, tokens: list[str], offsets: np.ndarray, tracks: TrackBoxes
+) -> bytes | np.ndarray:
+    """A submission as JSON bytes (or a uint8 array of them): ``meta`` and, for each sample
+    token (all of them, in order), its rows ``offsets[s]:offsets[s + 1]`` of ``tracks`` as
+    records. orjson formats the numbers column by column; with numba, a kernel copies the row
+    texts into the records (``_scan.assemble_submission``), else the records are assembled
+    from the row texts in Python and joined once. Both give the same bytes."""
+    from easypoly import _numba
+
+    if _numba.enabled():
+        return _submission_json_kernel(meta, tokens, offsets, tracks)
+    return _submission_json_python(meta, tokens, offsets, tracks)
+
+
+def _submission_json_kernel(
+    meta: dict, tokens: list[str], offsets: np.ndarray, tracks: TrackBoxes
+) -> np.ndarray:
+    from easypoly.datasets.nuscenes import _scan
+
+    head = b'{"meta":' + orjson.dumps(meta, option=orjson.OPT_SERIALIZE_NUMPY) + b',"results":{'
+    keys, key_offsets = _table([orjson.dumps(token) for token in tokens])
+    pieces, piece_offsets = _table(list(_PIECES))
+    names, name_offsets = _table(_NAME_JSON)
+    b = tracks.boxes
+    columns = tuple(
+        _text(a) for a in (b.center, b.size, b.rotation_quaternion(), b.velocity, b.score)
+    )
+    ids = _text(tracks.ids)
+    counts = np.diff(offsets).astype(np.int64)
+    n = len(tracks)
+    bound = len(head) + 2 + len(keys) + 4 * len(tokens) + int(np.diff(key_offsets) @ counts)
+    bound += n * (len(pieces) + int(name_offsets[-1])) + sum(map(len, columns)) + len(ids)
+    out = np.empty(bound, dtype=np.uint8)
+    label = np.ascontiguousarray(b.label, dtype=np.int64)
+    size = _scan.assemble_submission(
+        out, np.frombuffer(head, dtype=np.uint8), np.frombuffer(b"}}", dtype=np.uint8), keys,
+        key_offsets, counts, pieces, piece_offsets, *columns, ids, names, name_offsets, label,
+    )  # fmt: skip
+    return out[:size]
+
+
+def _submission_json_python(
+    meta: dict, tokens: list[str], offsets: np.ndarray, tracks: TrackBoxes
 ) -> bytes:
-    """A submission as JSON bytes: ``meta`` and, for each sample token (all of them, in order),
-    its rows ``offsets[s]:offsets[s + 1]`` of ``tracks`` as records. orjson formats the numbers
-    column by column; records are assembled from the row texts and joined once."""
     keys = [orjson.dumps(token) for token in tokens]
     records: list[bytes] = []
     if len(tracks):
@@ -246,7 +312,7 @@ def write_submission(
     # the submission and its config become visible together (io_utils.OutputSet): an
     # interrupted run never leaves new tracks beside the previous run's config
     with OutputSet() as outputs:
-        outputs.write_bytes(path, data)
+        outputs.write_bytes(path, data, desc=f"writing {path.name}")
         if config_text is not None:
             outputs.write_text(config_path_for(path), config_text)
         outputs.commit()
@@ -295,14 +361,119 @@ def read_submission(
     duplicate tracking id in a sample.
     """
     path = Path(path)
+    scanned = scan_file(
+        map_input(path), "tracking_name", NUSCENES_TRACKING_CLASSES, with_ids=True,
+        desc=f"reading {path.name}",
+    )  # fmt: skip
+    submission = None
+    if isinstance(scanned, ScannedFile):
+        submission = _submission_from_scan(scanned, path, split, ignore_other_samples)
+        if submission is None:
+            log.debug("%s: the fast reader found a problem; the reference reader names it", path)
+    else:
+        log.debug("%s: read by the reference reader (%s)", path, scanned)
+    del scanned
+    if submission is not None:
+        return submission
+    raw = read_input(path)
     with gc_paused():  # until the parsed file is freed: collecting it is slow and useless
-        data, key_count = load_json_counting(path, SAMPLE_TOKEN_KEY)
+        data, key_count = parse_json_counting(raw, path, SAMPLE_TOKEN_KEY)
+        del raw
         results, meta = check_top_level(data, path)
         del data
         check_no_lost_records(path, results, key_count)
         submission = _submission(results, meta, path, split, ignore_other_samples)
         del results
     return submission
+
+
+def _warn_foreign(path: Path, split: Split, foreign: list[str]) -> None:
+    warnings.warn(
+        f"{path}: {len(foreign)} result samples are not in split {split.name!r} and are "
+        f"ignored (first: {foreign[0]})",
+        InputWarning,
+        stacklevel=4,
+    )
+
+
+def _submission_from_scan(
+    scanned: ScannedFile, path: Path, split: Split, ignore_other_samples: bool
+) -> Submission | None:
+    """The submission of a file read by the fast path, or None when the reference path must
+    read it (to raise the error it finds: every check of :func:`_submission` and of
+    :func:`~._json.check_no_lost_records` is made here, without the messages)."""
+    tokens = scanned.tokens
+    if len(set(tokens)) != len(tokens) or scanned.key_count > len(scanned.score):
+        return None  # a repeated sample or key
+    index = split.sample_index
+    foreign = [token for token in tokens if token not in index]
+    if foreign and not ignore_other_samples:
+        return None
+    position = {token: k for k, token in enumerate(tokens)}
+    order = [position.get(token, -1) for token in split.sample_tokens]
+    if -1 in order:
+        return None  # a split sample is missing
+    counts = scanned.counts[order]
+    if len(counts) and counts.max() > MAX_BOXES_PER_SAMPLE:
+        return None
+    file_offsets = sample_offsets(scanned.counts.tolist())
+    rows = _ranges(file_offsets[:-1][order], counts)  # split order
+    translation, size, rotation, velocity, score, code, id_span = (
+        a[rows] if len(rows) != len(a) or not _is_identity(rows) else a
+        for a in (scanned.translation, scanned.size, scanned.rotation, scanned.velocity,
+                  scanned.score, scanned.code, scanned.id_span)
+    )  # fmt: skip
+    if bad_rows(translation, size, rotation, velocity, score).any():
+        return None
+    ids, names = _tracking_ids(scanned.raw, id_span)
+    sample = np.repeat(np.arange(len(order)), counts)
+    order_ids = np.lexsort((ids, sample))
+    same = (sample[order_ids][1:] == sample[order_ids][:-1]) & (
+        ids[order_ids][1:] == ids[order_ids][:-1]
+    )
+    if same.any():
+        return None  # a tracking id twice in a sample
+    if foreign:
+        _warn_foreign(path, split, foreign)
+    offsets = sample_offsets(counts.tolist())
+    columns = Columns(translation, size, rotation, velocity, score, code, *(np.zeros(0),) * 3)
+    boxes = boxes_by_sample(split.sample_tokens, offsets, columns, _CLASS_ID_OF_CODE[code])
+    starts, ends = offsets[:-1].tolist(), offsets[1:].tolist()
+    by_sample = {
+        token: TrackBoxes(boxes[token], ids[a:e])
+        for token, a, e in zip(split.sample_tokens, starts, ends, strict=True)
+    }
+    return Submission(by_sample=by_sample, id_names=names, meta=scanned.meta)
+
+
+def _is_identity(rows: np.ndarray) -> bool:
+    return bool((rows == np.arange(len(rows))).all())
+
+
+def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The concatenation of ``arange(start, start + count)`` over the pairs."""
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    nonzero = counts > 0
+    starts, counts = starts[nonzero], counts[nonzero]
+    step = np.ones(total, dtype=np.int64)
+    heads = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    step[0] = starts[0]
+    step[heads[1:]] = starts[1:] - (starts[:-1] + counts[:-1] - 1)
+    return np.cumsum(step)
+
+
+def _tracking_ids(raw: bytes, id_span: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """(int64 id of each record, indexing the id names in order of first appearance) from the
+    byte spans of the tracking ids (strings, or integers read as their decimal text, which the
+    scanner keeps to JSON's form: the text is ``str()`` of the integer, as the reference
+    reader names it)."""
+    names = [raw[a:b].decode() for a, b in id_span[:, :2].tolist()]
+    uniques = dict.fromkeys(names)  # in order of first appearance
+    id_of = {name: i for i, name in enumerate(uniques)}
+    ids = np.fromiter(map(id_of.__getitem__, names), dtype=np.int64, count=len(names))
+    return ids, list(uniques)
 
 
 def _submission(
@@ -313,12 +484,7 @@ def _submission(
     if foreign and not ignore_other_samples:
         raise InputError(f"{path}: sample {foreign[0]} is not in split {split.name!r}")
     if foreign:
-        warnings.warn(
-            f"{path}: {len(foreign)} result samples are not in split {split.name!r} and are "
-            f"ignored (first: {foreign[0]})",
-            InputWarning,
-            stacklevel=3,
-        )
+        _warn_foreign(path, split, foreign)
     tokens = split.sample_tokens
     groups = [results.get(token) for token in tokens]
     if any(g is None or len(g) > MAX_BOXES_PER_SAMPLE for g in groups):
@@ -426,3 +592,36 @@ def submission_from_ground_truth(
         ]
         out[token] = TrackBoxes(boxes, np.array(ids, dtype=np.int64))
     return out
+
+
+def warm_up_io() -> float:
+    """Compile (or load from numba's cache) the kernels of the JSON fast paths (the readers'
+    scanner, the writer's assembler) on a tiny file; the seconds it took (0 without numba)."""
+    import time
+
+    from easypoly import _numba
+    from easypoly.datasets.nuscenes._json import scan_file
+    from easypoly.datasets.nuscenes.detections import DETECTION_CLASSES
+
+    if not _numba.enabled():
+        return 0.0
+    start = time.perf_counter()
+    record = (
+        b'{"sample_token":"t","translation":[1.5,-2,3e0],"size":[1,1,0.12345678901234567],'
+        b'"rotation":[1,0,0,0],"velocity":[0,0],"NAME":"car","SCORE":0.5,"ID":"1",'
+        b'"attribute_name":"","x":[null,true,{"a":1.0}]}'
+    )
+    for name, names in (("detection", DETECTION_CLASSES), ("tracking", NUSCENES_TRACKING_CLASSES)):
+        text = record.replace(b"NAME", f"{name}_name".encode()).replace(
+            b"SCORE", f"{name}_score".encode()
+        )
+        text = text.replace(b"ID", b"tracking_id" if name == "tracking" else b"other")
+        scan_file(b'{"meta":{},"results":{"t":[' + text + b"]}}", f"{name}_name", names,
+                  with_ids=name == "tracking")  # fmt: skip
+    tracks = TrackBoxes(
+        Boxes.from_arrays(center=[[0.0, 0.0, 0.0]], size=[[1.0, 1.0, 1.0]], yaw=[0.0],
+                          velocity=[[0.0, 0.0]], score=[0.5], label=[CLASS_ID["car"]]),
+        np.zeros(1, dtype=np.int64),
+    )  # fmt: skip
+    _submission_json(DEFAULT_META, ["t"], np.array([0, 1]), tracks)
+    return time.perf_counter() - start

@@ -49,11 +49,11 @@ def simulate_world(
     ``density`` scales the number of agents per scene. Writes ``<out_dir>/<version>/*.json``
     (13 tables and ``splits.json``), ``<out_dir>/maps/*.png`` and ``<out_dir>/detections.json``.
     """
-    from easypoly.datasets.nuscenes.submission import DEFAULT_META
+    from easypoly import progress
     from easypoly.datasets.sim.detector import simulate_detections
     from easypoly.datasets.sim.profiles import load_profile
     from easypoly.datasets.sim.world import generate_truth
-    from easypoly.datasets.sim.writer import write_dataroot, write_detections
+    from easypoly.datasets.sim.writer import write_dataroot
 
     if int(scenes) < 1:
         raise InputError(f"scenes must be at least 1, got {scenes}")
@@ -70,9 +70,28 @@ def simulate_world(
         )
     profile = load_profile(detector)
     dataroot = Path(out_dir)
-    truth = generate_truth(int(scenes), int(samples), int(seed), float(density))
-    dets = simulate_detections(truth, profile, int(seed))
-    _, sample_tokens = write_dataroot(truth, dataroot, version, split, int(seed))
+    with progress.bar(total=4, desc="simulating: world", unit="step") as bar:
+        truth = generate_truth(int(scenes), int(samples), int(seed), float(density))
+        bar.update()
+        bar.set_description_str("simulating: detector")
+        dets = simulate_detections(truth, profile, int(seed))
+        bar.update()
+        bar.set_description_str("simulating: tables")
+        _, sample_tokens = write_dataroot(truth, dataroot, version, split, int(seed))
+        bar.update()
+        bar.set_description_str("simulating: detections")
+        _write_sim_detections(dets, sample_tokens, dataroot, profile, scenes, samples, seed,
+                              density)  # fmt: skip
+        bar.update()
+    return World(
+        dataroot=dataroot, version=version, split=split, detections_path=dataroot / DETECTIONS_FILE
+    )
+
+
+def _write_sim_detections(dets, sample_tokens, dataroot, profile, scenes, samples, seed, density):
+    from easypoly.datasets.nuscenes.submission import DEFAULT_META
+    from easypoly.datasets.sim.writer import write_detections
+
     meta = {
         **DEFAULT_META,
         "simulator": {
@@ -83,9 +102,7 @@ def simulate_world(
             "density": float(density),
         },
     }
-    detections_path = dataroot / DETECTIONS_FILE
-    write_detections(dets, sample_tokens, detections_path, meta)
-    return World(dataroot=dataroot, version=version, split=split, detections_path=detections_path)
+    write_detections(dets, sample_tokens, dataroot / DETECTIONS_FILE, meta)
 
 
 __all__ = ["DEFAULT_SPLIT", "DEFAULT_VERSION", "World", "simulate_world"]
