@@ -101,13 +101,19 @@ def peak_memory(config, scenes: list[SceneInput]) -> tuple[float, int]:
 
 
 def cli_seconds(world, detections: Path, out: Path, config: str, workers: int):
-    """Wall seconds of one ``easypoly track`` process and its own timing line."""
+    """Wall and CPU seconds (user + system, the process and its workers) of one
+    ``easypoly track`` process, the load average before it, and its own timing line."""
     cmd = [sys.executable, "-m", "easypoly.cli", "track", "--dataroot", str(world.dataroot),
            "--version", world.version, "--split", world.split, "--detections", str(detections),
            "--out", str(out), "--config", config, "--workers", str(workers)]  # fmt: skip
+    load = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(cmd, check=True, capture_output=True, text=True)
-    return time.perf_counter() - start, done.stderr.strip().splitlines()[-1]
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return wall, cpu, load, done.stderr.strip().splitlines()[-1]
 
 
 def tracker_table(args, scenes: list[SceneInput], n_frames: int) -> None:
@@ -139,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--presets", nargs="+", default=["easypoly", "fastpoly"])
     parser.add_argument("--no-cli", action="store_true", help="skip the end-to-end CLI runs")
+    parser.add_argument(
+        "--cli-repeat", type=int, default=3, help="runs of each end-to-end row (median shown)"
+    )
     parser.add_argument("--no-tracker", action="store_true", help="only the end-to-end CLI runs")
     args = parser.parse_args(argv)
 
@@ -194,15 +203,22 @@ def main(argv: list[str] | None = None) -> int:
 
         if not args.no_cli:
             print()
-            print("end to end, `easypoly track` (process start, read, track, write):")
-            print("| preset | workers | seconds | frames/s | the command's own timing |")
-            print("|---|---:|---:|---:|---|")
+            print("end to end, `easypoly track` (process start, read, track, write), median of "
+                  f"{args.cli_repeat} runs; CPU: user + system of the process and its workers; "
+                  "load: the 1-minute load average before each run:")  # fmt: skip
+            print("| preset | workers | seconds | frames/s | runs: wall / CPU s (load) | "
+                  "the command's own timing, median run |")  # fmt: skip
+            print("|---|---:|---:|---:|---|---|")
             for preset in args.presets:
                 for workers in sorted({1, args.workers}):
-                    secs, line = cli_seconds(world, det_path, tmp / f"out-{preset}-{workers}.json",
-                                             preset, workers)  # fmt: skip
-                    line = line.split(" -> ")[0]
-                    print(f"| {preset} | {workers} | {secs:.2f} | {n_frames / secs:.0f} | {line} |")
+                    out = tmp / f"out-{preset}-{workers}.json"
+                    runs = [cli_seconds(world, det_path, out, preset, workers)
+                            for _ in range(args.cli_repeat)]  # fmt: skip
+                    median = sorted(runs)[len(runs) // 2]
+                    secs, line = median[0], median[3].split(" -> ")[0]
+                    each = ", ".join(f"{w:.2f} / {c:.2f} ({a:.1f})" for w, c, a, _ in runs)
+                    print(f"| {preset} | {workers} | {secs:.2f} | {n_frames / secs:.0f} | {each} "
+                          f"| {line} |")  # fmt: skip
             same = (tmp / "out-easypoly-1.json").read_bytes() == (
                 tmp / f"out-easypoly-{args.workers}.json"
             ).read_bytes()

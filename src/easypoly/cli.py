@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from easypoly import __version__
@@ -138,5 +139,23 @@ class logged:
         self.logger.propagate = self.saved[1]
 
 
+def console() -> None:
+    """The ``easypoly`` console script (and ``python -m easypoly.cli``): :func:`main`, then
+    exit without the interpreter's teardown, which only frees memory here and takes about
+    0.2 s once numba's kernels are loaded (unloading them). Outputs are complete and closed
+    by then; a process that started Ray exits normally, so that Ray's exit hook stops the
+    local cluster it started."""
+    code = main()
+    if "ray" in sys.modules:
+        sys.exit(code)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (easypoly ... | head) or stream
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

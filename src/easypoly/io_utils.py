@@ -326,15 +326,13 @@ class OutputSet:
     def write_bytes(
         self, target: str | os.PathLike[str], data: bytes, desc: str | None = None
     ) -> Path:
-        """Stage ``target`` with ``data`` (any bytes-like object; written and fsynced now);
-        return the temporary. ``desc``: show a progress bar with this label
+        """Stage ``target`` with ``data`` (written and fsynced now): a bytes-like object, or
+        an iterator of bytes-like pieces written in order (each written before the next is
+        asked for); return the temporary. ``desc``: show a progress bar with this label
         (:mod:`easypoly.progress`; drawn only where bars are on)."""
         tmp = self.stage(target)
         with open(tmp, "wb") as handle:
-            if desc is None:
-                handle.write(data)
-            else:
-                _write_with_progress(handle, data, desc)
+            _write_pieces(handle, data, desc)
             handle.flush()
             os.fsync(handle.fileno())
         return tmp
@@ -391,12 +389,20 @@ def _fsync_file(path: Path) -> None:
         os.close(fd)
 
 
-def _write_with_progress(handle, data, desc: str, step: int = 16 << 20) -> None:
-    """``handle.write(data)`` in pieces of ``step`` bytes, with a progress bar over them."""
+def _write_pieces(handle, data, desc: str | None, step: int = 16 << 20) -> None:
+    """Write ``data`` (bytes-like, or an iterator of bytes-like pieces) to ``handle``, large
+    pieces ``step`` bytes at a time, with a progress bar over the bytes when ``desc`` is
+    given (the total is known for bytes-like data only)."""
     from easypoly import progress
 
-    view = memoryview(data).cast("B")
-    with progress.bar(total=len(view), desc=desc, unit="B", unit_scale=True) as bar:
-        for start in range(0, len(view), step):
-            handle.write(view[start : start + step])
-            bar.update(len(view[start : start + step]))
+    whole = not hasattr(data, "__next__")  # an iterator gives pieces
+    pieces = [data] if whole else data
+    total = memoryview(data).nbytes if whole else None
+    with progress.bar(total=total, desc=desc or "", unit="B", unit_scale=True,
+                      show=desc is not None) as bar:  # fmt: skip
+        for piece in pieces:
+            view = memoryview(piece).cast("B")
+            for start in range(0, len(view), step):
+                part = view[start : start + step]
+                handle.write(part)
+                bar.update(len(part))

@@ -315,6 +315,21 @@ def test_writer_kernel_writes_the_python_writers_bytes(world, tmp_path):
     assert a == b and json.loads(a)["results"][split.sample_tokens[0]] == []
 
 
+def test_writer_kernel_in_small_pieces_writes_the_same_bytes(world, tmp_path, monkeypatch):
+    """The kernel writes a few thousand samples per piece: pieces of a few records, and of
+    more records than one sample holds, give the bytes of one piece."""
+    from easypoly.datasets.nuscenes import submission
+
+    _, split = world
+    tracks = _tracks(split, 3)
+    with numba_enabled(True):
+        whole = write_submission(tmp_path / "whole.json", split, tracks).read_bytes()
+        for records in (1, 7, 10**6):
+            monkeypatch.setattr(submission, "_PIECE_RECORDS", records)
+            path = write_submission(tmp_path / f"p{records}.json", split, tracks)
+            assert path.read_bytes() == whole
+
+
 def test_submission_reader_parity(world, tmp_path):
     _, split = world
     path = write_submission(tmp_path / "t.json", split, _tracks(split, 2))

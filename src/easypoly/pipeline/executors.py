@@ -71,6 +71,17 @@ def _run_chunk(
     return results
 
 
+#: [plain config, chunks of scenes] of the process pool being started: forked workers read
+#: their chunk here rather than have it pickled to them (150 MB for a nuScenes-val-sized world)
+_INHERITED: list = []
+
+
+def _run_inherited_chunk(j: int) -> list[SceneResult]:
+    """:func:`_run_chunk` of chunk ``j`` of :data:`_INHERITED`, in a forked worker."""
+    plain, chunks = _INHERITED
+    return _run_chunk(plain, chunks[j])
+
+
 #: the default pool runs serially below this many frames: starting workers (each loads the
 #: numba kernels) and pickling scenes cost more than tracking a small world takes
 POOL_MIN_FRAMES = 2000
@@ -268,7 +279,11 @@ def _run_process_pool(
     )
     try:
         plain = config.to_dict()
-        futures = [pool.submit(_run_chunk, plain, chunk) for chunk in chunks]
+        if fork:  # the workers inherit the scenes (forked below, at the first submit)
+            _INHERITED[:] = [plain, chunks]
+            futures = [pool.submit(_run_inherited_chunk, j) for j in range(len(chunks))]
+        else:
+            futures = [pool.submit(_run_chunk, plain, chunk) for chunk in chunks]
 
         def wait_some(pending: set[int]) -> list[int]:
             done, _ = wait([futures[j] for j in pending], return_when=FIRST_COMPLETED)
@@ -287,6 +302,8 @@ def _run_process_pool(
     except BaseException:
         _stop_pool(pool)
         raise
+    finally:
+        _INHERITED.clear()
     pool.shutdown(wait=True)
     return results
 

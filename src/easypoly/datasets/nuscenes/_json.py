@@ -147,17 +147,12 @@ _SCAN_STEP = 16 << 20
 
 
 @dataclass(frozen=True, eq=False)
-class ScannedFile:
-    """A submission file read by the fast path (:func:`scan_file`): the samples of ``results``
-    in file order (``tokens``, ``counts`` records each) and the columns of all their records
-    in that order (``code``: index of the class name; ``id_span`` (N, 3): start, end and kind
-    (0 string, 1 integer) of each tracking id in ``raw``, or None). ``key_count``: how often
-    the bytes ``"sample_token"`` occur in the file (as :data:`SAMPLE_TOKEN_KEY` counts them)."""
+class ScannedPart:
+    """The records of ``samples`` consecutive samples of a :class:`ScannedFile`, as columns
+    (``code``: index of the class name; ``id_span`` (N, 3): start, end and kind (0 string,
+    1 integer) of each tracking id in the file's bytes, or None)."""
 
-    raw: bytes
-    meta: dict
-    tokens: list[str]
-    counts: np.ndarray
+    samples: int
     translation: np.ndarray
     size: np.ndarray
     rotation: np.ndarray
@@ -165,7 +160,38 @@ class ScannedFile:
     score: np.ndarray
     code: np.ndarray
     id_span: np.ndarray | None
+
+    COLUMNS = ("translation", "size", "rotation", "velocity", "score", "code", "id_span")
+
+
+@dataclass(frozen=True, eq=False)
+class ScannedFile:
+    """A submission file read by the fast path (:func:`scan_file`): the samples of ``results``
+    in file order (``tokens``, ``counts`` records each) and the columns of their records, in
+    that order, in one or two ``parts`` (one per scanner thread; :meth:`joined`: in one).
+    ``key_count``: how often the bytes ``"sample_token"`` occur in the file (as
+    :data:`SAMPLE_TOKEN_KEY` counts them)."""
+
+    raw: object
+    meta: dict
+    tokens: list[str]
+    counts: np.ndarray
+    parts: tuple[ScannedPart, ...]
     key_count: int
+
+    @property
+    def records(self) -> int:
+        return sum(len(part.score) for part in self.parts)
+
+    def joined(self) -> ScannedPart:
+        """All the records in one part (the part itself when there is one)."""
+        if len(self.parts) == 1:
+            return self.parts[0]
+        columns = []
+        for name in ScannedPart.COLUMNS:
+            pieces = [getattr(part, name) for part in self.parts]
+            columns.append(None if pieces[0] is None else np.concatenate(pieces))
+        return ScannedPart(len(self.tokens), *columns)
 
 
 def _table(words: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -181,19 +207,20 @@ def _grown(array: np.ndarray) -> np.ndarray:
 
 
 def scan_file(
-    raw: bytes,
+    raw,
     name_field: str,
     names: tuple[str, ...],
     *,
     with_ids: bool = False,
-    desc: str = "reading",
+    desc: str | None = None,
 ) -> ScannedFile | str:
     """Read a submission's bytes with the numba scanner (:mod:`._scan`) straight into arrays.
 
     Returns a :class:`ScannedFile`, or a string saying why the fast path does not apply
     (numba off, invalid or unusual JSON, a field missing, repeated or of another type, ...):
-    the caller then reads the file with the reference path, which reports any error. Shows a
-    progress bar over the bytes (:mod:`easypoly.progress`).
+    the caller then reads the file with the reference path, which reports any error.
+    ``raw``: the file's bytes (or a memory map, :func:`map_input`); ``desc``: the label of a
+    progress bar over them (:mod:`easypoly.progress`; none without).
     """
     from easypoly import _numba
     from easypoly.datasets.nuscenes import _scan
@@ -268,13 +295,14 @@ def scan_file(
         return "'meta' is not for orjson"
     if not isinstance(meta, dict):
         return "'meta' is not an object"
-    (sample_key, counts, translation, size, rotation, velocity, score, code, id_span) = columns
+    sample_key, counts, parts = columns
     tokens = [raw[a:b].decode() for a, b in sample_key.tolist()]
     key_count = int(state[_scan.S_KEY_COUNT])
-    return ScannedFile(
-        raw, meta, tokens, counts, translation, size, rotation, velocity, score, code,
-        id_span if with_ids else None, key_count,
-    )  # fmt: skip
+    if not with_ids:
+        parts = [ScannedPart(*part[:-1], None) for part in parts]
+    else:
+        parts = [ScannedPart(*part) for part in parts]
+    return ScannedFile(raw, meta, tokens, counts, tuple(parts), key_count)
 
 
 class _Part:
@@ -310,7 +338,9 @@ class _Part:
                 self.slow, self.stack,
             )  # fmt: skip
             if status == scan.FULL_SAMPLES:
-                self.sample_key, self.sample_count = map(_grown, (self.sample_key, self.sample_count))
+                self.sample_key, self.sample_count = map(
+                    _grown, (self.sample_key, self.sample_count)
+                )
             elif status == scan.FULL_SLOW:
                 self.slow = _grown(self.slow)
             elif status == scan.FULL_RECORDS:
@@ -355,6 +385,12 @@ class _Part:
         ids = self.id_span[:rows] if self.with_ids else self.id_span[:0]
         return [self.sample_key[:samples], self.sample_count[:samples], *numbers,
                 self.code[:rows], ids]  # fmt: skip
+
+    def part(self) -> tuple:
+        """(samples, translation, size, rotation, velocity, score, code, id_span) of what
+        was read, and (sample_key, sample_count)."""
+        sample_key, sample_count, *columns = self.columns()
+        return (len(sample_count), *columns), (sample_key, sample_count)
 
 
 def _scan():
@@ -401,7 +437,9 @@ def _scan_results(buf, raw, state, tables, with_ids, desc):
         thread.start()
     merged = False
     try:
-        with progress.bar(total=n, desc=desc, unit="B", unit_scale=True) as bar:
+        with progress.bar(
+            total=n, desc=desc or "", unit="B", unit_scale=True, show=desc is not None
+        ) as bar:
 
             def shown() -> None:
                 ahead = 0 if second is None else max(0, second.pos - split)
@@ -424,15 +462,19 @@ def _scan_results(buf, raw, state, tables, with_ids, desc):
         if thread is not None:
             second.cancelled = True  # a no-op once it is done
             thread.join()
-    if not merged and status == scan.BAIL:
+    if not merged and status != scan.DONE:
         return f"not read by the fast path at byte {int(state[scan.S_FAIL_AT])}"
-    columns = first.columns()
-    if merged:
-        columns = [np.concatenate(pair) for pair in zip(columns, second.columns(), strict=True)]
+    part, (sample_key, sample_count) = first.part()
+    parts = [part]
+    if merged:  # two parts: concatenating the columns would cost more than reading them
+        part, (more_keys, more_counts) = second.part()
+        parts.append(part)
+        sample_key = np.concatenate([sample_key, more_keys])
+        sample_count = np.concatenate([sample_count, more_counts])
         state[scan.S_POS] = second.state[scan.S_POS]
         state[scan.S_KEY_COUNT] += second.state[scan.S_KEY_COUNT]
         state[scan.S_FLAGS] |= second.state[scan.S_FLAGS]
-    return tuple(columns)
+    return sample_key, sample_count, parts
 
 
 def _threads() -> int:

@@ -834,23 +834,22 @@ def parse_number(buf, i):
 
 @njit(boundscheck=False)
 def assemble_submission(
-    out, head, tail, keys, key_offsets, counts, pieces, piece_offsets, center, size, rotation,
-    velocity, score, ids, names, name_offsets, label,
+    out, keys, key_offsets, counts, first, last, pieces, piece_offsets, center, size,
+    rotation, velocity, score, ids, names, name_offsets, label,
 ):  # fmt: skip
-    """Write a submission's JSON into ``out`` (uint8, large enough); return its length.
+    """Write the samples ``first:last`` of a submission's ``results`` as JSON into ``out``
+    (uint8, large enough); return the length written.
 
-    ``head`` + for each sample ``key:[record,record,...]`` (comma-separated) + ``tail``.
-    ``keys``/``key_offsets``: each sample's JSON string; ``counts``: its records.
-    A record is ``pieces[0] key pieces[1] centre pieces[2] size pieces[3] rotation pieces[4]
-    velocity pieces[5] id pieces[6] name pieces[7] score pieces[8]`` (``piece_offsets``
-    bound each piece), where centre ... velocity are the rows of orjson's texts of those
-    arrays (``[[..],[..]]``), score and id the entries of orjson's ``[..]`` texts, and name
-    the entry ``label[row]`` of ``names``. The bytes are the Python writer's.
+    For each sample ``key:[record,record,...]``, a comma before each sample but sample 0.
+    ``keys``/``key_offsets``: each sample's JSON string; ``counts``: its records (all
+    samples). A record is ``pieces[0] key pieces[1] centre pieces[2] size pieces[3] rotation
+    pieces[4] velocity pieces[5] id pieces[6] name pieces[7] score pieces[8]``
+    (``piece_offsets`` bound each piece), where centre ... velocity are the rows of orjson's
+    texts of those arrays (``[[..],[..]]``) for the records of these samples, score and id
+    the entries of orjson's ``[..]`` texts, and name the entry ``label[row]`` of ``names``.
+    The bytes are the Python writer's.
     """
     o = 0
-    m = len(head)
-    out[o : o + m] = head
-    o += m
     # read positions in each text: after "[[" (2D) or "[" (1D)
     p0 = 2
     p1 = 2
@@ -860,7 +859,7 @@ def assemble_submission(
     p5 = 1
     row = 0
     starts = piece_offsets
-    for s in range(len(counts)):
+    for s in range(first, last):
         if s > 0:
             out[o] = 44
             o += 1
@@ -954,7 +953,4 @@ def assemble_submission(
             row += 1
         out[o] = 93
         o += 1
-    m = len(tail)
-    out[o : o + m] = tail
-    o += m
     return o

@@ -355,38 +355,59 @@ def bad_rows(translation, size, rotation, velocity, score) -> np.ndarray:
     return bad
 
 
-def in_split_rows(scanned: ScannedFile, split: Split) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """(the file's tokens that are in ``split``, their record counts, a row mask of their
-    records) of a scanned file, in file order."""
-    index = split.sample_index
-    inside = np.fromiter((t in index for t in scanned.tokens), bool, len(scanned.tokens))
-    tokens = [t for t, k in zip(scanned.tokens, inside.tolist(), strict=True) if k]
-    return tokens, scanned.counts[inside], np.repeat(inside, scanned.counts)
-
-
 def _detections_from_scan(
     scanned: ScannedFile, split: Split, ignore_other_samples: bool, logit_scores: bool
 ) -> Detections | None:
     """The detections of a file read by the fast path, or None when the reference path must
     read it (to raise the error it finds: every check of :func:`_detections` and of
     :func:`~._json.check_no_lost_records` is made here, without the messages)."""
-    n_records = len(scanned.score)
-    if len(set(scanned.tokens)) != len(scanned.tokens) or scanned.key_count > n_records:
+    tokens = scanned.tokens
+    if len(set(tokens)) != len(tokens) or scanned.key_count > scanned.records:
         return None  # a repeated sample or key
-    tokens, counts, rows = in_split_rows(scanned, split)
-    if len(tokens) != len(scanned.tokens) and not ignore_other_samples:
+    index = split.sample_index
+    inside = np.fromiter((t in index for t in tokens), bool, len(tokens))
+    if not inside.all() and not ignore_other_samples:
         return None
-    columns = [scanned.translation, scanned.size, scanned.rotation, scanned.velocity]
-    columns += [scanned.score, scanned.code]
-    if len(tokens) != len(scanned.tokens):
-        columns = [c[rows] for c in columns]
+    boxes: dict[str, Boxes] = {}
+    dropped = np.zeros(len(DETECTION_CLASSES), dtype=np.int64)
+    first = 0
+    for part in scanned.parts:  # each part's boxes are views of its arrays: no copies
+        last = first + part.samples
+        part_boxes = _part_boxes(part, tokens[first:last], scanned.counts[first:last],
+                                 inside[first:last], logit_scores, dropped)  # fmt: skip
+        if part_boxes is None:
+            return None
+        boxes.update(part_boxes)
+        first = last
+    present = set(tokens)
+    return Detections(
+        by_sample={token: boxes.get(token) or Boxes.empty() for token in split.sample_tokens},
+        dropped=dict(
+            sorted((DETECTION_CLASSES[c], n) for c, n in enumerate(dropped.tolist()) if n)
+        ),
+        meta=scanned.meta,
+        missing=tuple(token for token in split.sample_tokens if token not in present),
+    )
+
+
+def _part_boxes(
+    part, tokens: list[str], counts: np.ndarray, inside: np.ndarray, logit_scores: bool,
+    dropped: np.ndarray,
+) -> dict[str, Boxes] | None:  # fmt: skip
+    """Boxes of the split samples among one scanned part's (None if a check fails); adds the
+    records of non-tracking classes to ``dropped``."""
+    columns = [part.translation, part.size, part.rotation, part.velocity, part.score, part.code]
+    if not inside.all():
+        columns = [c[np.repeat(inside, counts)] for c in columns]
+        tokens = [t for t, k in zip(tokens, inside.tolist(), strict=True) if k]
+        counts = counts[inside]
     translation, size, rotation, velocity, score, code = columns
     if bad_rows(translation, size, rotation, velocity, score).any():
         return None
     kept = _IS_TRACKING[code]
     if not logit_scores and ((score[kept] < 0.0) | (score[kept] > 1.0)).any():
         return None
-    dropped = np.bincount(code[~kept], minlength=len(DETECTION_CLASSES)).tolist()
+    dropped += np.bincount(code[~kept], minlength=len(DETECTION_CLASSES))
     if not kept.all():
         translation, size, rotation, velocity, score, code = (
             c[kept] for c in (translation, size, rotation, velocity, score, code)
@@ -394,14 +415,7 @@ def _detections_from_scan(
     offsets = sample_offsets(counts.tolist())
     kept_offsets = np.concatenate([[0], np.cumsum(kept)])[offsets]
     columns = Columns(translation, size, rotation, velocity, score, code, kept, kept, kept)
-    boxes = boxes_by_sample(tokens, kept_offsets, columns, _CLASS_ID_OF_CODE[code])
-    present = set(scanned.tokens)
-    return Detections(
-        by_sample={token: boxes.get(token) or Boxes.empty() for token in split.sample_tokens},
-        dropped=dict(sorted((DETECTION_CLASSES[c], n) for c, n in enumerate(dropped) if n)),
-        meta=scanned.meta,
-        missing=tuple(token for token in split.sample_tokens if token not in present),
-    )
+    return boxes_by_sample(tokens, kept_offsets, columns, _CLASS_ID_OF_CODE[code])
 
 
 def _detections(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import os
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from itertools import chain, repeat
 from operator import itemgetter
@@ -164,44 +165,65 @@ def _text(array: np.ndarray) -> np.ndarray:
 
 def _submission_json(
     meta: dict, tokens: list[str], offsets: np.ndarray, tracks: TrackBoxes
-) -> bytes | np.ndarray:
-    """A submission as JSON bytes (or a uint8 array of them): ``meta`` and, for each sample
-    token (all of them, in order), its rows ``offsets[s]:offsets[s + 1]`` of ``tracks`` as
-    records. orjson formats the numbers column by column; with numba, a kernel copies the row
-    texts into the records (``_scan.assemble_submission``), else the records are assembled
-    from the row texts in Python and joined once. Both give the same bytes."""
+) -> bytes | Iterator[np.ndarray]:
+    """A submission as JSON bytes, or as an iterator of pieces (uint8 arrays) to write one
+    after the other: ``meta`` and, for each sample token (all of them, in order), its rows
+    ``offsets[s]:offsets[s + 1]`` of ``tracks`` as records. orjson formats the numbers column
+    by column; with numba, a kernel copies the row texts into the records
+    (``_scan.assemble_submission``) a few thousand samples at a time, else the records are
+    assembled from the row texts in Python and joined once. Both give the same bytes."""
     from easypoly import _numba
 
     if _numba.enabled():
-        return _submission_json_kernel(meta, tokens, offsets, tracks)
+        return _submission_pieces(meta, tokens, offsets, tracks)
     return _submission_json_python(meta, tokens, offsets, tracks)
 
 
-def _submission_json_kernel(
+#: records per piece of :func:`_submission_pieces` (about 8 MiB of JSON)
+_PIECE_RECORDS = 1 << 15
+
+
+def _submission_pieces(
     meta: dict, tokens: list[str], offsets: np.ndarray, tracks: TrackBoxes
-) -> np.ndarray:
+) -> Iterator[np.ndarray]:
+    """:func:`_submission_json` with numba: the head, then the samples of about
+    :data:`_PIECE_RECORDS` records at a time, each assembled in one reused buffer (fresh memory is
+    slow to touch: a 300 MB buffer costs about a second on the build machine), then the tail.
+    Each piece is valid until the next one is asked for."""
     from easypoly.datasets.nuscenes import _scan
 
-    head = b'{"meta":' + orjson.dumps(meta, option=orjson.OPT_SERIALIZE_NUMPY) + b',"results":{'
+    yield np.frombuffer(
+        b'{"meta":' + orjson.dumps(meta, option=orjson.OPT_SERIALIZE_NUMPY) + b',"results":{',
+        dtype=np.uint8,
+    )
     keys, key_offsets = _table([orjson.dumps(token) for token in tokens])
+    key_lengths = np.diff(key_offsets)
     pieces, piece_offsets = _table(list(_PIECES))
     names, name_offsets = _table(_NAME_JSON)
-    b = tracks.boxes
-    columns = tuple(
-        _text(a) for a in (b.center, b.size, b.rotation_quaternion(), b.velocity, b.score)
-    )
-    ids = _text(tracks.ids)
     counts = np.diff(offsets).astype(np.int64)
-    n = len(tracks)
-    bound = len(head) + 2 + len(keys) + 4 * len(tokens) + int(np.diff(key_offsets) @ counts)
-    bound += n * (len(pieces) + int(name_offsets[-1])) + sum(map(len, columns)) + len(ids)
-    out = np.empty(bound, dtype=np.uint8)
+    b = tracks.boxes
+    rotation = b.rotation_quaternion()
     label = np.ascontiguousarray(b.label, dtype=np.int64)
-    size = _scan.assemble_submission(
-        out, np.frombuffer(head, dtype=np.uint8), np.frombuffer(b"}}", dtype=np.uint8), keys,
-        key_offsets, counts, pieces, piece_offsets, *columns, ids, names, name_offsets, label,
-    )  # fmt: skip
-    return out[:size]
+    per_record = len(pieces) + int(np.diff(name_offsets).max())
+    cuts = np.searchsorted(offsets, np.arange(_PIECE_RECORDS, int(offsets[-1]), _PIECE_RECORDS))
+    bounds = np.unique(np.concatenate([[0], cuts, [len(tokens)]]))
+    buffer = np.empty(0, dtype=np.uint8)
+    for first, last in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+        a, e = int(offsets[first]), int(offsets[last])
+        texts = [
+            _text(column[a:e])
+            for column in (b.center, b.size, rotation, b.velocity, b.score, tracks.ids)
+        ]
+        size = 4 * (last - first) + int(key_lengths[first:last] @ (counts[first:last] + 1))
+        size += (e - a) * per_record + sum(map(len, texts))
+        if len(buffer) < size:
+            buffer = np.empty(max(size, 2 * len(buffer)), dtype=np.uint8)
+        n = _scan.assemble_submission(
+            buffer, keys, key_offsets, counts, first, last, pieces, piece_offsets, *texts,
+            names, name_offsets, label[a:e],
+        )  # fmt: skip
+        yield buffer[:n]
+    yield np.frombuffer(b"}}", dtype=np.uint8)
 
 
 def _submission_json_python(
@@ -307,11 +329,10 @@ def write_submission(
         offsets = np.concatenate([[0], np.cumsum(keep)])[offsets]
     config_text = None if config is None else _yaml_text(config)
     meta = DEFAULT_META if meta is None else meta
-    with gc_paused():
-        data = _submission_json(meta, tokens, offsets, all_tracks)
     # the submission and its config become visible together (io_utils.OutputSet): an
     # interrupted run never leaves new tracks beside the previous run's config
-    with OutputSet() as outputs:
+    with gc_paused(), OutputSet() as outputs:
+        data = _submission_json(meta, tokens, offsets, all_tracks)
         outputs.write_bytes(path, data, desc=f"writing {path.name}")
         if config_text is not None:
             outputs.write_text(config_path_for(path), config_text)
@@ -403,7 +424,7 @@ def _submission_from_scan(
     read it (to raise the error it finds: every check of :func:`_submission` and of
     :func:`~._json.check_no_lost_records` is made here, without the messages)."""
     tokens = scanned.tokens
-    if len(set(tokens)) != len(tokens) or scanned.key_count > len(scanned.score):
+    if len(set(tokens)) != len(tokens) or scanned.key_count > scanned.records:
         return None  # a repeated sample or key
     index = split.sample_index
     foreign = [token for token in tokens if token not in index]
@@ -418,11 +439,11 @@ def _submission_from_scan(
         return None
     file_offsets = sample_offsets(scanned.counts.tolist())
     rows = _ranges(file_offsets[:-1][order], counts)  # split order
+    joined = scanned.joined()
     translation, size, rotation, velocity, score, code, id_span = (
         a[rows] if len(rows) != len(a) or not _is_identity(rows) else a
-        for a in (scanned.translation, scanned.size, scanned.rotation, scanned.velocity,
-                  scanned.score, scanned.code, scanned.id_span)
-    )  # fmt: skip
+        for a in (getattr(joined, name) for name in joined.COLUMNS)
+    )
     if bad_rows(translation, size, rotation, velocity, score).any():
         return None
     ids, names = _tracking_ids(scanned.raw, id_span)
@@ -623,5 +644,5 @@ def warm_up_io() -> float:
                           velocity=[[0.0, 0.0]], score=[0.5], label=[CLASS_ID["car"]]),
         np.zeros(1, dtype=np.int64),
     )  # fmt: skip
-    _submission_json(DEFAULT_META, ["t"], np.array([0, 1]), tracks)
+    b"".join(_submission_json(DEFAULT_META, ["t"], np.array([0, 1]), tracks))
     return time.perf_counter() - start
