@@ -99,6 +99,41 @@ def conditions(
     return [c for c in out if names is None or c.name in names]
 
 
+#: synthetic world seeds of :func:`wide_conditions` per part (the first is :data:`SYNTH`'s)
+WIDE_SYNTH_SEEDS = {"train": (10, 11, 12), "val": (0, 1, 2)}
+
+
+def wide_conditions(
+    data: Path, cache: Path, part: str, seeds: tuple[int, ...] = (0, 1, 2)
+) -> list[Condition]:
+    """More draws of the same conditions, for decisions a single draw cannot carry: the clean
+    level, the hard and model levels with each detection-noise ``seeds`` (named
+    ``kitti-hard@1`` ...), and a synthetic world per :data:`WIDE_SYNTH_SEEDS` seed (``synth@11``
+    ...). The first seed of each is the condition :func:`conditions` gives."""
+    from dataclasses import replace
+
+    out = []
+    for k, seed in enumerate(seeds):
+        levels = KITTI_LEVELS if k == 0 else tuple(lv for lv in KITTI_LEVELS if lv != "clean")
+        where = cache if k == 0 else cache / f"seed-{seed}"
+        for c in kitti_conditions(data, where, part, levels, seed):
+            out.append(c if k == 0 else replace(c, name=f"{c.name}@{seed}"))
+    _, scenes = SYNTH[part]
+    for k, seed in enumerate(WIDE_SYNTH_SEEDS[part]):
+        if k == 0:
+            out.append(synth_condition(cache, part))
+            continue
+        world = cache / f"synth-{part}-seed-{seed}"
+        if not (world / "detections.json").is_file():
+            from easypoly.datasets.sim import simulate_world
+
+            simulate_world(world, scenes=scenes, seed=seed)
+        first = out[-1]
+        out.append(replace(first, name=f"synth@{seed}", dataroot=world,
+                           detections=world / "detections.json"))  # fmt: skip
+    return out
+
+
 class Runner:
     """Tracks a configuration on one condition and scores it with the fast evaluator; the
     split and detections are read once."""

@@ -30,6 +30,7 @@ NO_ADDITIONS = {
     "lifecycle.hits_tau": 0.0,
     "association.low_score.enabled": False,
     "filter.dmm.weight_floor": 0.0,
+    "filter.flip_heading": False,
 }
 #: The paper's ablation, built up from Fast-Poly (OS): DTO, then DMM (confidence-weighted update
 #: with w = score, adaptive R / Q), then the life-cycle adjustment (LM: score filter, decay,
@@ -45,8 +46,12 @@ ABLATION = {
         "easypoly",
         {k: v for k, v in NO_ADDITIONS.items() if k != "lifecycle.hits_tau"},
     ),
-    "+ low-score stage": ("easypoly", {"filter.dmm.weight_floor": 0.0}),
-    "+ DMM weight floor (= easypoly)": ("easypoly", {}),
+    "+ low-score stage": (
+        "easypoly",
+        {"filter.dmm.weight_floor": 0.0, "filter.flip_heading": False},
+    ),
+    "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False}),
+    "+ heading flip (= easypoly)": ("easypoly", {}),
 }
 HEADLINE = {"fastpoly": ("fastpoly", {}), "easypoly": ("easypoly", {})}
 MATCHERS = {

@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
         n_frames = sum(len(s.frames) for s in scenes)
         raw = np.array([len(f) for s in scenes for f in s.frames])
         config0 = load_config(args.presets[0])
-        kept = [len(Tracker(config0)._preprocess(f)[0]) for f in scenes[0].frames]
+        preprocess = Tracker(config0).stages.preprocess
+        kept = [len(preprocess(f, 0).boxes) for f in scenes[0].frames]
 
         # the same detections as a file, for the end-to-end CLI runs
         det_path = tmp / "detections_raw.json"

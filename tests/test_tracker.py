@@ -150,9 +150,9 @@ def test_coasting_tracks_drop_acceleration_and_turn():
         for k, obj in enumerate(start):
             tracker.step(0.5 * k, frame([obj]))
         tracker.step(2.5, Boxes.empty())  # predicted with a and w: the first miss
-        before = tracker._t["x"][0].copy()
+        before = tracker.table.x[0].copy()
         tracker.step(3.0, Boxes.empty())  # the second missed frame: coasting (or not)
-        after = tracker._t["x"][0]
+        after = tracker.table.x[0]
         a, w = after[3], after[5]
         if coast:
             assert a == 0.0 and w == 0.0

@@ -200,7 +200,8 @@ def test_ablation_chain_ends_at_easypoly():
                             "scale_max": plus_lm.filter.dmm.scale_max,
                             "weight_floor": plus_lm.filter.dmm.weight_floor,
                         }
-                    )
+                    ),
+                    "flip_heading": plus_lm.filter.flip_heading,
                 }
             ),
         }
@@ -399,8 +400,8 @@ def test_builders_mirror_components():
     )
     tf = c.filter.track_filter(c.motion.build("car"))
     clamp = AdaptiveNoise(scale_min=c.filter.dmm.scale_min, scale_max=c.filter.dmm.scale_max)
-    # the paper builds on Fast-Poly's filter: no heading flip, fixed noise; DMM on top
-    assert tf.confidence_weighting and tf.adaptive == clamp and not tf.flip_heading
+    # Fast-Poly's fixed noise with DMM on top, and the heading flip (an addition)
+    assert tf.confidence_weighting and tf.adaptive == clamp and tf.flip_heading
     assert tf.weight_floor == 0.75 and tf.model.name == "ctra"
     assert dict(tf.model.r_fixed) == {"pos": 3.5, "vel": 3.5, "yaw": 3.5}
     off = load_config("fastpoly").filter.track_filter(c.motion.build("car"))

@@ -42,7 +42,7 @@ def test_config_section_defaults_and_validation():
     config = load_config("easypoly")
     assert config.offline.enabled is False  # the online path stays the default
     params = load_config("easypoly", OFFLINE).offline.params(config.classes)
-    assert params.smoothing is not None and params.max_gap == 3
+    assert params.smoothing is not None and params.max_gap == 8
     assert params.prune_min_length == 2 and params.trim_tail and params.rescore == "output"
     assert params.smoothing.accel_noise == {name: 2.0 for name in config.classes}
     off = load_config(
@@ -102,7 +102,7 @@ Tr_velo_to_cam: 0 -1 0 0 0 0 -1 0 1 0 0 0
 def test_kitti_track_offline_fills_a_short_gap_and_composes_with_track_scores(tmp_path):
     """One car driving away, undetected in frames 10-13: online the tracker coasts 1 frame
     (kitti preset: punish_num 1, max_age 10) and leaves 11-13 out; offline fills them (gap of
-    3 <= max_gap 3)."""
+    3 <= max_gap 8)."""
     (tmp_path / "det" / "Car").mkdir(parents=True)
     (tmp_path / "calib").mkdir()
     (tmp_path / "calib" / "0000.txt").write_text(CALIB)

@@ -1,83 +1,82 @@
-"""Cost matrices from box geometry, and the two-stage association of one class group.
+"""One association stage: gated same-class pair costs from box geometry, then its matcher.
 
 Costs are ``1 - similarity`` of a metric registered in :mod:`easypoly.geometry` (so [0, 1] for
-IoU, [0, 2] for GIoU, metres for distances). Pairs that are never compared (beyond the
-centre-distance gate, or masked out) get ``inf``: they may not pair under any matcher.
+IoU, [0, 2] for GIoU, metres for distances), per class; only pairs of the same class within
+the stage's BEV centre-distance gate are candidates, every other pair may not pair.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from easypoly.association.cascade import TwoStageResult, two_stage
-from easypoly.association.matchers import Matcher
+from easypoly.association.pairs import PairMatcher
+from easypoly.geometry.gating import candidate_pairs
 
-__all__ = ["associate", "cost_matrix"]
+__all__ = ["AssociationStage", "Pairs"]
+
+#: Candidate pairs: detection rows ``ia``, track rows ``ib`` and their costs, (K,) each.
+Pairs = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+_EMPTY = np.zeros(0, dtype=np.int64)
 
 
-def cost_matrix(
-    metric: str,
-    det7: np.ndarray,
-    trk7: np.ndarray,
-    *,
-    gate_distance: float | None = None,
-    valid: np.ndarray | None = None,
-    backend: str | None = None,
-) -> np.ndarray:
-    """(D, T) cost ``1 - similarity`` between detections and tracks.
+@dataclass(frozen=True, eq=False)
+class AssociationStage:
+    """Metric, threshold and matcher of one association stage, by class id.
 
-    Args:
-        metric: registered similarity metric name (e.g. ``"a_giou_3d"``).
-        det7: (D, 7) detection boxes ``[x, y, z, w, l, h, yaw]``.
-        trk7: (T, 7) predicted track boxes.
-        gate_distance: BEV centre distance (m) beyond which a pair gets ``inf`` (None: no gate).
-        valid: optional (D, T) bool mask; False pairs get ``inf``.
-        backend: geometry backend ("numba", "numpy" or None = auto).
+    Attributes:
+        metric_of_class: (n_classes,) int64, index into ``metrics`` of each class's metric.
+        metrics: the distinct registered metrics (:func:`easypoly.geometry.registry.get_metric`).
+        threshold: (n_classes,) float, the largest cost a pair of the class may have.
+        gate: BEV centre distance (m) beyond which pairs are never compared.
+        matcher: the pair matcher (:mod:`easypoly.association.pairs`).
     """
-    from easypoly.geometry import candidate_pairs, pair_similarity
 
-    det7 = np.asarray(det7, dtype=np.float64).reshape(-1, 7)
-    trk7 = np.asarray(trk7, dtype=np.float64).reshape(-1, 7)
-    out = np.full((det7.shape[0], trk7.shape[0]), np.inf)
-    ia, ib = candidate_pairs(det7, trk7, max_dist=gate_distance, valid=valid)
-    if ia.size:
-        out[ia, ib] = 1.0 - pair_similarity(metric, det7, trk7, ia, ib, backend)
-    return out
+    metric_of_class: np.ndarray
+    metrics: tuple
+    threshold: np.ndarray
+    gate: float
+    matcher: PairMatcher
 
+    def costs(
+        self, det7: np.ndarray, trk7: np.ndarray, det_label: np.ndarray, trk_label: np.ndarray
+    ) -> Pairs | None:
+        """Same-class pairs of detections (D, 7) and tracks (T, 7) with class ids (D,), (T,)
+        within the gate, and their costs ``1 - similarity``; None when there is none."""
+        if det7.shape[0] == 0 or trk7.shape[0] == 0:
+            return None
+        ia, ib = candidate_pairs(
+            det7, trk7, max_dist=self.gate, labels_a=det_label, labels_b=trk_label
+        )
+        if ia.size == 0:
+            return None
+        if len(self.metrics) == 1:
+            metric = self.metrics[0]
+            return ia, ib, 1.0 - metric.to_similarity(metric.pairs(det7, trk7, ia, ib))
+        cost = np.empty(ia.size)
+        which = self.metric_of_class[det_label[ia]]
+        for i, metric in enumerate(self.metrics):
+            sel = np.flatnonzero(which == i)
+            if sel.size:
+                a, b = ia[sel], ib[sel]
+                cost[sel] = 1.0 - metric.to_similarity(metric.pairs(det7, trk7, a, b))
+        return ia, ib, cost
 
-def associate(
-    det7: np.ndarray,
-    trk7: np.ndarray,
-    *,
-    matcher: str | Matcher,
-    metric: str,
-    threshold: float,
-    gate_distance: float | None = None,
-    stage2_metric: str | None = None,
-    stage2_threshold: float = np.inf,
-    stage2_gate_distance: float | None = None,
-    stage2_matcher: str | Matcher | None = None,
-    backend: str | None = None,
-) -> TwoStageResult:
-    """Two-stage association of one class group (indices into det7 / trk7).
+    def match(
+        self, pairs: Pairs | None, det_label: np.ndarray, shape: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Matched ``(detection rows, track columns)`` of the (D, T) problem ``shape`` whose
+        allowed pairs are ``pairs`` (every other pair is forbidden); ``det_label`` (D,).
 
-    Stage 1 uses ``metric`` / ``threshold`` / ``gate_distance`` with ``matcher``; stage 2
-    (skipped when ``stage2_metric`` is None) re-associates the leftovers with its own metric,
-    threshold and gate, computing costs only for those leftovers.
-    """
-    cost1 = cost_matrix(metric, det7, trk7, gate_distance=gate_distance, backend=backend)
-    cost2 = None
-    if stage2_metric is not None:
-        det7 = np.asarray(det7, dtype=np.float64).reshape(-1, 7)
-        trk7 = np.asarray(trk7, dtype=np.float64).reshape(-1, 7)
-
-        def cost2(di: np.ndarray, ti: np.ndarray) -> np.ndarray:
-            return cost_matrix(
-                stage2_metric,
-                det7[di],
-                trk7[ti],
-                gate_distance=stage2_gate_distance,
-                backend=backend,
-            )
-
-    return two_stage(cost1, threshold, cost2, stage2_threshold, matcher, stage2_matcher)
+        Cross-class pairs are never candidates, so the classes are independent sub-problems and
+        one solve gives the union of the per-class solutions; each pair gets its class's
+        threshold (for DTO it filters the optimal assignment, for the others it forbids pairs
+        before solving).
+        """
+        if pairs is None:
+            return _EMPTY, _EMPTY
+        ia, ib, cost = pairs
+        pair_class = det_label[ia]
+        return self.matcher(ia, ib, cost, self.threshold[pair_class], shape, pair_class)

@@ -14,7 +14,8 @@ Matchers:
 
 * :func:`hungarian` -- optimal assignment with the threshold applied *inside* the solver:
   pairs above the threshold are forbidden before solving. It returns a matching of maximum
-  cardinality among the allowed pairs and, among those, of minimum total cost.
+  cardinality among the allowed pairs and, among those, of minimum total cost. It and DTO
+  solve through :func:`easypoly.association.solve.assign_pairs`, the tracker's solver.
 * :func:`greedy` -- global greedy by ascending cost.
 * :func:`mnn` -- mutual nearest neighbours.
 * :func:`dto_slice` / :func:`dto` -- the paper's Dynamic Track-Oriented association (eq. 1-5):
@@ -31,6 +32,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from easypoly.association.solve import assign_pairs
 
 __all__ = [
     "MATCHERS",
@@ -145,26 +148,12 @@ def _cost_and_allowed(cost: np.ndarray, threshold: float) -> tuple[np.ndarray, n
 
 
 def _assign(cost: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Optimal assignment restricted to ``allowed`` pairs: maximum cardinality, then minimum cost.
-
-    Forbidden pairs get a finite sentinel larger than any difference in total allowed cost
-    between two assignments, so the solver never trades an allowed pair for a forbidden one;
-    pairs landing on the sentinel are then dropped.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    rows = np.flatnonzero(allowed.any(axis=1))
-    cols = np.flatnonzero(allowed.any(axis=0))
-    if rows.size == 0:
-        return rows, cols
-    sub_allowed = allowed[np.ix_(rows, cols)]
-    sub_cost = cost[np.ix_(rows, cols)]
-    scale = float(np.abs(sub_cost[sub_allowed]).max())
-    sentinel = 2.0 * min(sub_cost.shape) * max(scale, 1.0) + 1.0
-    work = np.where(sub_allowed, sub_cost, sentinel)
-    r, c = linear_sum_assignment(work)
-    keep = sub_allowed[r, c]
-    return rows[r[keep]], cols[c[keep]]
+    """Optimal assignment restricted to ``allowed`` (D, T) pairs of ``cost`` (D, T): maximum
+    cardinality, then minimum cost (:func:`~easypoly.association.solve.assign_pairs` on the
+    allowed cells). Returns the matched rows and columns."""
+    ia, ib = np.nonzero(allowed)
+    k = assign_pairs(ia, ib, cost[ia, ib], np.ones(ia.size, dtype=bool), cost.shape)
+    return ia[k], ib[k]
 
 
 def hungarian(cost: np.ndarray, threshold: float = np.inf) -> MatchResult:

@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from easypoly.lifecycle import LifecycleParams
     from easypoly.motion import MotionModel
     from easypoly.offline import OfflineParams
-    from easypoly.preprocess import NMS, ScoreFilter
+    from easypoly.preprocess import NMS, CircleNMS, ScoreFilter, SoftNMS
 
 __all__ = [
     "AssociationConfig",
@@ -310,10 +310,41 @@ class ParamsPerClass(PerClass[dict[str, ParamValue]]):
 # ----------------------------------------------------------------------------- pre-processing
 
 
+#: NMS kinds of the pre-processing (``preprocess.nms.kind``)
+NMSKind = Literal["greedy", "scale", "circle", "soft", "hierarchical"]
+#: CenterPoint's nuScenes Circle NMS radii (m): the square roots of its ``min_radius`` (which it
+#: compares with squared distances): car 4, truck 12, bus / trailer 10, motorcycle / bicycle
+#: 0.85, pedestrian 0.175; cyclist as bicycle
+CENTERPOINT_CIRCLE_RADIUS = {
+    "bicycle": 0.922,
+    "bus": 3.162,
+    "car": 2.0,
+    "motorcycle": 0.922,
+    "pedestrian": 0.418,
+    "trailer": 3.162,
+    "truck": 3.464,
+    "cyclist": 0.922,
+}
+
+
 class NMSConfig(_Section):
-    """Greedy NMS / Scale-NMS per class (easypoly.preprocess)."""
+    """NMS per class (easypoly.preprocess), of one ``kind``:
+
+    - ``greedy`` (default): greedy NMS by ``metric`` / ``threshold`` on the boxes enlarged by
+      ``scale`` (Scale-NMS where a factor is not 1), pairs gated by ``gate_distance``;
+    - ``scale``: the same, named as Scale-NMS: needs a ``scale`` factor other than 1;
+    - ``circle``: CenterPoint's Circle NMS, centre distance <= ``circle_radius``;
+    - ``soft``: Gaussian Soft-NMS, score x exp(-IoU^2 / ``soft_sigma``) by the rotated BEV IoU
+      of the boxes enlarged by ``scale``, dropping the boxes below ``soft_threshold``;
+    - ``hierarchical``: CNMSMM's: ``soft_threshold``, then circle, then soft.
+
+    The soft kinds change scores (``select`` returns them). Fields a kind does not name are
+    not used by it; circle and soft pairs are gated exactly (by the radius, by the boxes'
+    circumscribed circles), not by ``gate_distance``.
+    """
 
     enabled: bool = True
+    kind: NMSKind = "greedy"
     metric: MetricPerClass = "iou_bev"
     #: a kept box suppresses a lower-scored one whose overlap is > this (distance metrics: whose
     #: distance in m is < this)
@@ -322,6 +353,19 @@ class NMSConfig(_Section):
     scale: PositiveFloatPerClass = 1.0
     #: pairs with BEV centres farther apart than this (m) are never compared
     gate_distance: PositiveFloat = 5.0
+    #: circle kinds: a kept box suppresses lower-scored ones of its class whose BEV centre is at
+    #: most this far (m; negative: no Circle NMS for the class)
+    circle_radius: FloatPerClass = CENTERPOINT_CIRCLE_RADIUS
+    #: soft kinds: Gaussian decay width, score x exp(-IoU^2 / sigma) (Bodla et al.: 0.5)
+    soft_sigma: PositiveFloatPerClass = 0.5
+    #: soft kinds: boxes whose (decayed) score is below this are dropped
+    soft_threshold: FloatPerClass = 0.1
+
+    @model_validator(mode="after")
+    def _scale_kind_scales(self) -> NMSConfig:
+        if self.kind == "scale" and all(v == 1.0 for v in self.scale.root.values()):
+            raise ValueError("kind 'scale' (Scale-NMS) needs a scale factor other than 1.0")
+        return self
 
 
 class PreprocessConfig(_Section):
@@ -341,17 +385,29 @@ class PreprocessConfig(_Section):
 
         return ScoreFilter(self.score_threshold.resolve(classes), inclusive=self.keep_at_threshold)
 
-    def nms_filter(self, classes: tuple[str, ...]) -> NMS | None:
-        """The :class:`easypoly.preprocess.NMS` for ``classes`` (None when disabled)."""
-        from easypoly.preprocess import NMS
+    def nms_filter(self, classes: tuple[str, ...]) -> NMS | CircleNMS | SoftNMS | None:
+        """The NMS of ``nms.kind`` for ``classes`` (None when disabled): an
+        :class:`easypoly.preprocess.NMS` (greedy, scale), :class:`~easypoly.preprocess.CircleNMS`
+        or :class:`~easypoly.preprocess.SoftNMS` (soft, hierarchical)."""
+        from easypoly.preprocess import NMS, CircleNMS, SoftNMS
 
-        if not self.nms.enabled:
+        n = self.nms
+        if not n.enabled:
             return None
+        if n.kind == "circle":
+            return CircleNMS(n.circle_radius.resolve(classes))
+        if n.kind in ("soft", "hierarchical"):
+            return SoftNMS(
+                sigma=n.soft_sigma.resolve(classes),
+                threshold=n.soft_threshold.resolve(classes),
+                scale=n.scale.resolve(classes),
+                radius=n.circle_radius.resolve(classes) if n.kind == "hierarchical" else None,
+            )
         return NMS(
-            metric=self.nms.metric.resolve(classes),
-            threshold=self.nms.threshold.resolve(classes),
-            scale=self.nms.scale.resolve(classes),
-            max_dist=self.nms.gate_distance,
+            metric=n.metric.resolve(classes),
+            threshold=n.threshold.resolve(classes),
+            scale=n.scale.resolve(classes),
+            max_dist=n.gate_distance,
         )
 
 
@@ -529,7 +585,8 @@ class AssociationConfig(_Section):
     low_score: LowScoreConfig = LowScoreConfig()
 
     def kwargs(self, name: str) -> dict[str, Any]:
-        """Keyword arguments of :func:`easypoly.association.associate` for class ``name``."""
+        """The association settings of class ``name`` (matcher, stage metrics and thresholds,
+        gate), as keyword arguments."""
         s1, s2 = self.stage1, self.stage2
         return {
             "matcher": for_class(self.matcher, name),
@@ -626,8 +683,9 @@ class OfflineGapsConfig(_Section):
     """Boxes for the frames a track is absent from between two of its boxes."""
 
     enabled: bool = True
-    #: longest gap filled (frames)
-    max_gap: PositiveInt = 3
+    #: longest gap filled (frames). 8: chosen on the train conditions (benchmarks/robust_check.py,
+    #: offline objective +9.40 at 3, +10.53 at 5, +11.42 at 8, +11.51 at 12)
+    max_gap: PositiveInt = 8
     #: a filled box scores this x the lower score of the two boxes around its gap
     score_scale: UnitFloat = 0.5
 

@@ -16,7 +16,12 @@ from __future__ import annotations
 import numpy as np
 
 from easypoly._numba import njit
-from easypoly.eval.nuscenes_fast_match import GATE, MATCH, SWITCH
+
+#: Centre distance (m) at and beyond which a pair cannot match (the devkit's ``dist_th_tp``).
+GATE = 2.0
+
+#: Status codes of a ground-truth box (and of a matched result) at one threshold.
+MISS, MATCH, SWITCH = 0, 1, 2
 
 
 def combos(

@@ -25,12 +25,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from easypoly import _numba
+from easypoly.eval import nuscenes_fast_kernel as kern
 from easypoly.eval.nuscenes_fast_data import BoxTable
+from easypoly.eval.nuscenes_fast_kernel import GATE, MATCH, MISS, SWITCH
 
-#: Centre distance (m) at and beyond which a pair cannot match (the devkit's ``dist_th_tp``).
-GATE = 2.0
-
-MISS, MATCH, SWITCH = 0, 1, 2
+__all__ = [
+    "GATE",
+    "MATCH",
+    "MISS",
+    "SWITCH",
+    "Accumulation",
+    "accumulate",
+    "clear_counts",
+    "devkit_distances",
+    "min_cost_assignment",
+    "solve_frame",
+]
 
 #: Distances held at once by the compiled path (entries, 8 bytes each).
 _DISTANCE_BUDGET = 1 << 22
@@ -303,8 +313,6 @@ def _run_numpy(gt, pred, thresholds, counts, frame_range, last, status, dist, fa
 
 def _run_compiled(gt, pred, thresholds, counts, frame_range, last, status, dist, false_pos):
     """Frame loop of :func:`accumulate` with the numba kernel (same results as the numpy loop)."""
-    from easypoly.eval import nuscenes_fast_kernel as kern
-
     g_lo, g_hi, p_lo, p_hi = frame_range
     n_t = len(thresholds)
     pred_status = np.zeros((n_t, len(pred)), dtype=np.int8)

@@ -167,6 +167,11 @@ class NMS:
         greedy_suppress(src[by_rank], dst[by_rank], alive)
         return alive
 
+    def select(self, boxes: Boxes) -> tuple[np.ndarray, np.ndarray | None]:
+        """Kept indices (ascending int64 into ``boxes``, as :meth:`keep`) and the kept boxes'
+        new scores, (K,) float64, or None when scores are unchanged (greedy and Scale-NMS)."""
+        return self.keep(boxes), None
+
     def __call__(self, boxes: Boxes) -> Boxes:
         """The surviving boxes, in their original order."""
         return boxes.take(self.keep(boxes))
@@ -184,7 +189,7 @@ def nms(
 
 
 def warmup() -> dict[str, float]:
-    """Compile (or load from cache) the geometry and NMS kernels; see geometry.warmup."""
+    """Compile (or load from cache) the geometry, NMS and Soft-NMS kernels; see geometry.warmup."""
     from easypoly.geometry import warmup as geometry_warmup
 
     geometry_warmup()
@@ -196,4 +201,7 @@ def warmup() -> dict[str, float]:
         sup.keep(boxes)
         if _numba.enabled():
             sup.keep(boxes, backend="numpy")
+    from easypoly.preprocess.soft_nms import SoftNMS
+
+    SoftNMS(0.5, 0.0, radius=0.1).select(boxes)
     return dict(_numba.compile_seconds)

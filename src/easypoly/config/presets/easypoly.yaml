@@ -36,6 +36,13 @@ motion:
       r_fixed: {pos: 0.0035, vel: 0.007, yaw: 0.00175}
 
 filter:
+  # addition: a measured heading more than pi/2 off the track's is turned by pi before the
+  # update (detectors flip pedestrians' headings often). Chosen after the robust tuning by a
+  # rule fixed before val was looked at: on the train part, over the clean level, three
+  # detection seeds of the hard and model levels and three synthetic worlds, the objective
+  # (mean + minimum of the four groups' weighted gains over fastpoly) rose from +2.64 to +3.98
+  # points and the pedestrian gain from +3.0 to +4.4 (benchmarks/robust_check.py)
+  flip_heading: true
   dmm:
     enabled: true
     confidence_weighting: true

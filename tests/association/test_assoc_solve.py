@@ -1,4 +1,5 @@
-"""The tracker's sparse, piecewise assignment equals the association module's dense solvers."""
+"""The sparse, piecewise optimal assignment (every optimal matcher's solver) equals scipy's
+solve of the whole dense matrix."""
 
 from __future__ import annotations
 
@@ -8,8 +9,22 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba_switch import numba_enabled
 
-from easypoly.association import get_matcher
-from easypoly.tracker import _assign_pairs
+from easypoly.association import solve
+from easypoly.association.solve import assign_pairs
+
+
+def dense_solve(dense: np.ndarray, allowed: np.ndarray) -> list[tuple[int, int]]:
+    """Oracle: scipy on the whole (D, T) matrix, forbidden cells at a sentinel above any
+    difference in allowed total cost; the allowed pairs of its solution, sorted."""
+    from scipy.optimize import linear_sum_assignment
+
+    if not allowed.any():
+        return []
+    scale = max(float(np.abs(dense[allowed]).max()), 1.0)
+    work = np.where(allowed, dense, 2.0 * min(dense.shape) * scale + 1.0)
+    r, c = linear_sum_assignment(work)
+    keep = allowed[r, c]
+    return sorted(zip(r[keep].tolist(), c[keep].tolist(), strict=True))
 
 
 def _pairs_of(seed: int):
@@ -26,7 +41,8 @@ def _pairs_of(seed: int):
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, 100_000), st.floats(0.0, 2.0))
 def test_assign_pairs_equals_hungarian_and_dto(numba_on, seed, tau):
-    """Both splits (numba kernel, numpy) give the dense solvers' matches."""
+    """Both splits (numba kernel, numpy) give the dense solve's matches, with the threshold
+    in the solver (Hungarian) or after it (DTO)."""
     with numba_enabled(numba_on):
         _check(seed, tau)
 
@@ -36,17 +52,15 @@ def _check(seed, tau):
     dense = np.full(shape, np.inf)
     dense[ia, ib] = cost
 
-    allowed = cost <= tau
-    k = _assign_pairs(ia, ib, cost, allowed, shape)
+    finite = np.isfinite(dense)
+    k = assign_pairs(ia, ib, cost, cost <= tau, shape)
     got = sorted(zip(ia[k].tolist(), ib[k].tolist(), strict=True))
-    want = get_matcher("hungarian")(dense, tau).matches.tolist()
-    assert got == [tuple(p) for p in want]
+    assert got == dense_solve(dense, finite & (dense <= tau))
 
-    k = _assign_pairs(ia, ib, cost, np.ones(ia.size, bool), shape)
+    k = assign_pairs(ia, ib, cost, np.ones(ia.size, bool), shape)
     k = k[cost[k] <= tau]
     got = sorted(zip(ia[k].tolist(), ib[k].tolist(), strict=True))
-    want = get_matcher("dto")(dense, tau).matches.tolist()
-    assert got == [tuple(p) for p in want]
+    assert got == [(i, j) for i, j in dense_solve(dense, finite) if dense[i, j] <= tau]
 
 
 @pytest.mark.parametrize("parallel", [False, True])
@@ -55,8 +69,6 @@ def _check(seed, tau):
 def test_assign_pairs_by_class_equals_the_joint_solve(parallel, seed, tau):
     """Per-class problems (solved in turn, or on threads) give the dense solver's matches on
     the whole block-diagonal problem."""
-    import easypoly.tracker as tracker
-
     rng = np.random.default_rng(seed)
     parts, off_d, off_t = [], 0, 0
     for g in range(int(rng.integers(1, 4))):  # classes: disjoint rows and columns
@@ -66,12 +78,11 @@ def test_assign_pairs_by_class_equals_the_joint_solve(parallel, seed, tau):
     ia, ib, cost, group = (np.concatenate(x) for x in zip(*parts, strict=True))
     dense = np.full((off_d, off_t), np.inf)
     dense[ia, ib] = cost
-    saved = tracker.PARALLEL_MIN_ROWS
-    tracker.PARALLEL_MIN_ROWS = 1 if parallel else saved
+    saved = solve.PARALLEL_MIN_ROWS
+    solve.PARALLEL_MIN_ROWS = 1 if parallel else saved
     try:
-        k = _assign_pairs(ia, ib, cost, cost <= tau, (off_d, off_t), group)
+        k = assign_pairs(ia, ib, cost, cost <= tau, (off_d, off_t), group)
     finally:
-        tracker.PARALLEL_MIN_ROWS = saved
+        solve.PARALLEL_MIN_ROWS = saved
     got = sorted(zip(ia[k].tolist(), ib[k].tolist(), strict=True))
-    want = get_matcher("hungarian")(dense, tau).matches.tolist()
-    assert got == [tuple(p) for p in want]
+    assert got == dense_solve(dense, np.isfinite(dense) & (dense <= tau))

@@ -1,0 +1,41 @@
+"""Output stage: the rows the life-cycle shows, as boxes with track ids."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from easypoly.boxes import Boxes
+from easypoly.tracking.groups import MotionGroups
+from easypoly.tracking.table import TrackTable
+from easypoly.tracks import TrackBoxes
+
+__all__ = ["OutputStage"]
+
+
+@dataclass(frozen=True, eq=False)
+class OutputStage:
+    """Reads boxes out of the table.
+
+    Attributes:
+        groups: the filter groups (centre, heading and velocity from the states).
+        hits_tau: > 0: the output score is the track score times ``1 - exp(-hits / hits_tau)``.
+    """
+
+    groups: MotionGroups
+    hits_tau: float
+
+    def __call__(self, table: TrackTable, show: np.ndarray) -> TrackBoxes:
+        """The tracks ``show`` (N,) bool; ``matched`` where the track was matched this frame
+        (or born), with the index of its detection in the frame's input."""
+        index = np.flatnonzero(show)
+        rows = table.rows(index)
+        cuts = np.searchsorted(index, table.bounds).tolist()
+        center, yaw, velocity = self.groups.readout(rows, cuts)
+        score = rows.score
+        if self.hits_tau > 0.0:
+            score = score * -np.expm1(-rows.hits / self.hits_tau)
+        boxes = Boxes(center, rows.wlh, yaw, velocity, score, rows.label)
+        matched = rows.misses == 0
+        return TrackBoxes(boxes, rows.id, matched, np.where(matched, rows.det, -1))
