@@ -24,8 +24,8 @@ from pathlib import Path
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
-from easypoly.eval.nuscenes_fast import metrics_from_prepared
-from easypoly.eval.nuscenes_fast_data import Prepared, prepare
+from easypoly.eval.nuscenes.fast import metrics_from_prepared
+from easypoly.eval.nuscenes.fast_data import Prepared, prepare
 from easypoly.pipeline.executors import run_scenes
 from easypoly.pipeline.scene import assign_global_ids
 
@@ -80,7 +80,7 @@ def kitti_conditions(
 
 def synth_condition(cache: Path, part: str) -> Condition:
     """The synthetic world of ``part``, simulated into ``cache`` once."""
-    from easypoly.datasets.sim import DEFAULT_SPLIT, DEFAULT_VERSION, simulate_world
+    from easypoly.sim import DEFAULT_SPLIT, DEFAULT_VERSION, simulate_world
 
     seed, scenes = SYNTH[part]
     out = cache / f"synth-{part}"
@@ -125,7 +125,7 @@ def wide_conditions(
             continue
         world = cache / f"synth-{part}-seed-{seed}"
         if not (world / "detections.json").is_file():
-            from easypoly.datasets.sim import simulate_world
+            from easypoly.sim import simulate_world
 
             simulate_world(world, scenes=scenes, seed=seed)
         first = out[-1]

@@ -1,6 +1,6 @@
 """Speed of the fast nuScenes tracking evaluator, against the official devkit.
 
-Simulates worlds of several sizes (``easypoly.datasets.sim``, 40 samples per scene), writes a
+Simulates worlds of several sizes (``easypoly.sim``, 40 samples per scene), writes a
 tracker-like submission for each (perturbed ground truth: gaps, id switches, jitter, false
 positives, duplicates, wrong classes, empty samples), and times ``evaluate_fast``: one warm-up
 call (numba compilation or cache load, reported apart), then the median of ``--repeats`` calls,
@@ -23,8 +23,8 @@ from pathlib import Path
 
 
 def _world(root: Path, scenes: int, samples: int, seed: int):
-    from easypoly.datasets.sim import DEFAULT_SPLIT, DEFAULT_VERSION, World, simulate_world
-    from easypoly.eval.nuscenes_fast_perturb import write_perturbed_submission
+    from easypoly.sim import DEFAULT_SPLIT, DEFAULT_VERSION, World, simulate_world
+    from easypoly.sim.perturb import write_perturbed_submission
 
     out = root / f"world_{scenes}x{samples}_s{seed}"
     world = World(out, DEFAULT_VERSION, DEFAULT_SPLIT, out / "detections.json")
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from easypoly import _numba
-    from easypoly.eval.nuscenes_fast import evaluate_fast
+    from easypoly.eval.nuscenes.fast import evaluate_fast
 
     with tempfile.TemporaryDirectory(prefix="easypoly-eval-speed-") as tmp:
         root = args.workdir or Path(tmp)
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         report = {"fast": rows, "compile_seconds": dict(_numba.compile_seconds)}
         if args.devkit_scenes:
-            from easypoly.eval.official import evaluate_official
+            from easypoly.eval.nuscenes.official import evaluate_official
 
             if args.devkit_scenes not in summaries:
                 world, results = _world(root, args.devkit_scenes, args.samples, args.seed)

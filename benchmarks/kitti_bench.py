@@ -30,8 +30,8 @@ from easypoly.datasets.kitti.run import (
     load_split_inputs,
     track_split,
 )
-from easypoly.eval.hota import evaluate_sequences
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.hota import evaluate_sequences
+from easypoly.eval.kitti.mot import evaluate_class
 
 CLASSES = ("car", "pedestrian", "cyclist")
 HOTA_CLASSES = ("car", "pedestrian")  # the classes TrackEval's Kitti2DBox evaluates

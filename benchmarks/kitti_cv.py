@@ -16,7 +16,7 @@ continuous fitted. Each step tries every single-factor change of the current con
 :data:`MARGIN` (0.25) points; at most :data:`MAX_STEPS` (4) steps. Objective: sAMOTA at 3D IoU
 0.25 with the per-frame score column (``--scores frame``), evaluated with exact track means
 (``exact_means=True``: tracking quality without the protocol's rounding lottery, which moves
-train's few pedestrian and cyclist tracks by up to 30 points; see :mod:`easypoly.eval.kitti`).
+train's few pedestrian and cyclist tracks by up to 30 points; see :mod:`easypoly.eval.kitti.mot`).
 
 **Cross-validation.** For each train sequence k, P runs on the other nine (winner W_k) and
 sequence k is tracked with W_k. The *CV gain* of a class: the objective of the ten held-out
@@ -65,7 +65,7 @@ from easypoly.datasets.kitti.run import (
     load_split_inputs,
     track_split,
 )
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.mot import evaluate_class
 
 CLASSES = ("car", "pedestrian", "cyclist")
 KITTI_TYPE = {"car": "Car", "pedestrian": "Pedestrian", "cyclist": "Cyclist"}

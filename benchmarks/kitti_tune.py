@@ -9,7 +9,7 @@ classes compete, and every parameter sampled here is per class, life-cycle and m
 included, so it only touches its class): objective = sAMOTA + MOTA at 3D IoU 0.25 on
 ``splits/train.seqmap``, evaluated with exact track means (``exact_means=True``: without the
 reference's re-averaging drift, which otherwise adds several points of noise per trial on the
-few, long pedestrian and cyclist tracks of train; see :mod:`easypoly.eval.kitti`). The first
+few, long pedestrian and cyclist tracks of train; see :mod:`easypoly.eval.kitti.mot`). The first
 trials are the current preset's values, a plain start and an AB3DMOT-like life-cycle.
 ``--merge`` joins the per-class winners into one preset, prints the YAML and optionally
 writes it; a class takes its winner only when the train gain over the
@@ -47,7 +47,7 @@ from easypoly.config import config_to_yaml, load_config
 from easypoly.config.schema import for_class
 from easypoly.datasets.kitti import read_labels
 from easypoly.datasets.kitti.run import load_split_inputs, track_split
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.mot import evaluate_class
 
 CLASSES = ("car", "pedestrian", "cyclist")
 KITTI_TYPE = {"car": "Car", "pedestrian": "Pedestrian", "cyclist": "Cyclist"}

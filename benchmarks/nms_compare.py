@@ -35,7 +35,7 @@ from conditions import Runner, conditions
 
 from easypoly.config.schema import CENTERPOINT_CIRCLE_RADIUS
 from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
-from easypoly.eval.nuscenes_fast import metrics_from_prepared
+from easypoly.eval.nuscenes.fast import metrics_from_prepared
 
 CONDITIONS = ("kitti-hard", "synth")
 PRESET = "easypoly"

@@ -22,7 +22,7 @@ from pathlib import Path
 from conditions import Runner, conditions
 
 from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
-from easypoly.eval.nuscenes_fast import metrics_from_prepared
+from easypoly.eval.nuscenes.fast import metrics_from_prepared
 
 DTO_DMM = {"association.matcher": "dto", "filter.dmm.enabled": True}
 #: the additions beyond the paper, switched back off

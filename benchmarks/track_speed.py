@@ -41,9 +41,9 @@ from easypoly.commands.track import scene_inputs  # noqa: E402
 from easypoly.config import load_config  # noqa: E402
 from easypoly.datasets.nuscenes import load_split, read_detections  # noqa: E402
 from easypoly.datasets.nuscenes.submission import DEFAULT_META  # noqa: E402
-from easypoly.datasets.sim import simulate_world  # noqa: E402
 from easypoly.io_utils import atomic_write_json  # noqa: E402
 from easypoly.pipeline.scene import SceneInput  # noqa: E402
+from easypoly.sim import simulate_world  # noqa: E402
 from easypoly.tracker import STAGES, Tracker  # noqa: E402
 
 

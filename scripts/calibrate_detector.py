@@ -3,7 +3,7 @@
 Usage::
 
     python scripts/calibrate_detector.py [--kitti ../shared/data/kitti] [--split train]
-        [--out src/easypoly/datasets/sim/detector_kitti.json]
+        [--out src/easypoly/sim/detector_kitti.json]
 
 What is measured (per class Car, Pedestrian, Cyclist; KITTI tracking labels ``label_02`` against
 the PointRCNN boxes in ``detections/pointrcnn``; everything in the rectified camera frame, where
@@ -53,7 +53,7 @@ camera):
   Pedestrian / Cyclist ground truth matched only by the other class's detection.
 
 PointRCNN outputs no velocity; the profile's velocity noise is not measured (documented in the
-file). The script writes the ``kitti`` profile read by :mod:`easypoly.datasets.sim`.
+file). The script writes the ``kitti`` profile read by :mod:`easypoly.sim`.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ from scipy.optimize import linear_sum_assignment
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_KITTI = REPO / ".." / "shared" / "data" / "kitti"
-DEFAULT_OUT = REPO / "src" / "easypoly" / "datasets" / "sim" / "detector_kitti.json"
+DEFAULT_OUT = REPO / "src" / "easypoly" / "sim" / "detector_kitti.json"
 
 CLASSES = {"car": "Car", "pedestrian": "Pedestrian", "cyclist": "Cyclist"}
 DET_TYPE = {"1": "pedestrian", "2": "car", "3": "cyclist"}

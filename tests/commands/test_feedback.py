@@ -11,7 +11,7 @@ import pytest
 
 from easypoly import progress
 from easypoly.cli import main
-from easypoly.datasets.sim import simulate_world
+from easypoly.sim import simulate_world
 
 
 @pytest.fixture(scope="module")

@@ -15,8 +15,8 @@ import textwrap
 import pytest
 
 from easypoly.cli import main
-from easypoly.datasets.sim import simulate_world
 from easypoly.pipeline import executors
+from easypoly.sim import simulate_world
 
 
 @pytest.fixture(scope="module")
@@ -94,9 +94,9 @@ def test_every_writing_command_checks_before_the_work(world, tmp_path, monkeypat
     a_dir = tmp_path / "dir"
     a_dir.mkdir()
     no_work(monkeypatch, "easypoly.commands.evaluate.compute_metrics")
-    no_work(monkeypatch, "easypoly.datasets.sim.simulate_world")
+    no_work(monkeypatch, "easypoly.sim.simulate_world")
     no_work(monkeypatch, "easypoly.datasets.kitti.run.load_split_inputs")
-    no_work(monkeypatch, "easypoly.eval.hota.load_pairs")
+    no_work(monkeypatch, "easypoly.eval.kitti.hota.load_pairs")
     no_work(monkeypatch, "easypoly.datasets.kitti.nuscenes_export.export_benchmark")
     ev = ["eval", "--dataroot", str(world.dataroot), "--version", world.version, "--split",
           world.split, "--results", str(world.detections_path)]  # fmt: skip

@@ -12,8 +12,8 @@ from easypoly.cli import main
 from easypoly.datasets.kitti import read_detections, read_labels, read_results, read_seqmap
 from easypoly.datasets.kitti.files import read_detection_split
 from easypoly.errors import InputError
-from easypoly.eval.hota import load_pairs
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.hota import load_pairs
+from easypoly.eval.kitti.mot import evaluate_class
 
 DONT_CARE = "0 -1 DontCare -1 -1 -10 356.4 195.8 374.1 216.6 -1 -1 -1 -1000 -1000 -1000 -10\n"
 

@@ -29,10 +29,10 @@ from easypoly.datasets.kitti.nuscenes_export import (
     scene_layout,
 )
 from easypoly.datasets.nuscenes.submission import DEFAULT_META
-from easypoly.datasets.sim.detector import DETECTION_NAMES, SimDetections
-from easypoly.datasets.sim.world import CATEGORIES
 from easypoly.errors import InputError
-from easypoly.eval.nuscenes_fast import evaluate_fast
+from easypoly.eval.nuscenes.fast import evaluate_fast
+from easypoly.sim.detector import DETECTION_NAMES, SimDetections
+from easypoly.sim.truth import CATEGORIES
 
 #: The benchmark's tracker settings (PointRCNN gives no velocity).
 FASTPOLY = (
@@ -474,7 +474,7 @@ def test_real_val_split_converts_and_the_devkit_loads_it(tmp_path: Path) -> None
     assert summary.samples < clean < hard
     # The official devkit on the smallest val sequence (0012: 78 frames, one scene).
     pytest.importorskip("motmetrics")
-    from easypoly.eval.official import evaluate_official
+    from easypoly.eval.nuscenes.official import evaluate_official
 
     (tmp_path / "one.seqmap").write_text("0012 empty 000000 000078\n")
     one = export_benchmark(

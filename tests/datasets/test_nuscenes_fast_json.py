@@ -27,8 +27,8 @@ from easypoly.datasets.nuscenes import (
 from easypoly.datasets.nuscenes import submission as submission_module
 from easypoly.datasets.nuscenes._json import ScannedFile, scan_file
 from easypoly.datasets.nuscenes.detections import DETECTION_CLASSES
-from easypoly.datasets.sim import simulate_world
 from easypoly.errors import InputError, InputWarning
+from easypoly.sim import simulate_world
 from easypoly.tracks import TrackBoxes
 
 pytest.importorskip("numba")

@@ -19,9 +19,9 @@ from easypoly.datasets.nuscenes import (
     submission_from_ground_truth,
     write_submission,
 )
-from easypoly.datasets.sim import simulate_world
 from easypoly.errors import InputError, InputWarning
-from easypoly.eval.nuscenes_fast import evaluate_fast
+from easypoly.eval.nuscenes.fast import evaluate_fast
+from easypoly.sim import simulate_world
 from easypoly.tracks import TrackBoxes
 
 

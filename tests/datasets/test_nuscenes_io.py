@@ -680,7 +680,7 @@ def test_round_trip_property(shared_tiny_world, n, seed, token_index):
 
 
 def test_reads_a_simulated_world(tmp_path):
-    from easypoly.datasets.sim import simulate_world
+    from easypoly.sim import simulate_world
 
     world = simulate_world(tmp_path / "sim", scenes=2, samples=6, seed=3)
     split = load_split(world.dataroot, world.version, world.split)

@@ -19,11 +19,13 @@ from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.cli import main
 from easypoly.datasets.nuscenes.submission import DEFAULT_META
 from easypoly.datasets.nuscenes.tables import TABLE_NAMES as TABLES
-from easypoly.datasets.sim import World, simulate_world
-from easypoly.datasets.sim.detector import DETECTION_NAMES, simulate_detections
-from easypoly.datasets.sim.profiles import PROFILES, load_profile, table
-from easypoly.datasets.sim.world import ATTRIBUTES, CATEGORIES, _curvature, generate_truth
 from easypoly.errors import InputError
+from easypoly.sim import World, simulate_world
+from easypoly.sim.detector import DETECTION_NAMES, simulate_detections
+from easypoly.sim.motion import _curvature
+from easypoly.sim.profiles import PROFILES, load_profile, table
+from easypoly.sim.truth import ATTRIBUTES, CATEGORIES
+from easypoly.sim.world import generate_truth
 
 REPO = Path(__file__).resolve().parents[2]
 TRACKING = NUSCENES_TRACKING_CLASSES
@@ -408,7 +410,7 @@ def test_profiles_are_complete() -> None:
         for det in DETECTION_NAMES:
             params = profile.params(det)
             assert 0.0 <= min(params["recall"]["value"]) <= max(params["recall"]["value"]) <= 1.0
-    kitti = json.loads((REPO / "src/easypoly/datasets/sim/detector_kitti.json").read_text())
+    kitti = json.loads((REPO / "src/easypoly/sim/detector_kitti.json").read_text())
     assert kitti["source"]["frames"] > 1000 and "measured" in kitti["classes"]["car"]
 
 
@@ -433,7 +435,7 @@ def test_calibration_script_reproduces_the_kitti_profile(tmp_path: Path) -> None
     )
     assert "wrote" in proc.stdout
     profile = json.loads(out.read_text())
-    committed = json.loads((REPO / "src/easypoly/datasets/sim/detector_kitti.json").read_text())
+    committed = json.loads((REPO / "src/easypoly/sim/detector_kitti.json").read_text())
     assert profile == committed
     car = profile["classes"]["car"]
     assert 0.8 < car["measured"]["recall_all"] < 1.0

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from easypoly.datasets.sim import simulate_world
 from easypoly.errors import InputWarning
 from easypoly.eval.bootstrap import paired_bootstrap, resample_scenes
-from easypoly.eval.nuscenes_fast import evaluate_fast, metrics_from_prepared
-from easypoly.eval.nuscenes_fast_data import prepare
-from easypoly.eval.nuscenes_fast_perturb import Perturbation, perturbed_submission
+from easypoly.eval.nuscenes.fast import evaluate_fast, metrics_from_prepared
+from easypoly.eval.nuscenes.fast_data import prepare
+from easypoly.sim import simulate_world
+from easypoly.sim.perturb import Perturbation, perturbed_submission
 
 MILD = Perturbation(jitter=0.3, drop=0.1, false_positives=1.0)
 HARSH = Perturbation(jitter=0.8, drop=0.3, new_id=0.1, false_positives=4.0, duplicate=0.3)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 from easypoly.cli import main
-from easypoly.datasets.sim import simulate_world
-from easypoly.eval.nuscenes_fast import evaluate_fast
-from easypoly.eval.nuscenes_fast_perturb import write_perturbed_submission
+from easypoly.eval.nuscenes.fast import evaluate_fast
+from easypoly.sim import simulate_world
+from easypoly.sim.perturb import write_perturbed_submission
 
 
 def test_eval_command_defaults_to_fast(tmp_path, capsys):

@@ -20,8 +20,8 @@ pytest.importorskip("nuscenes")
 pytest.importorskip("motmetrics")
 
 from easypoly import _numba  # noqa: E402
-from easypoly.eval.nuscenes_fast import THRESHOLD_METRICS, class_metric_data  # noqa: E402
-from easypoly.eval.nuscenes_fast_data import BoxTable  # noqa: E402
+from easypoly.eval.nuscenes.fast import THRESHOLD_METRICS, class_metric_data  # noqa: E402
+from easypoly.eval.nuscenes.fast_data import BoxTable  # noqa: E402
 
 ORIGIN = np.array([1234.5, -987.25])
 
@@ -152,7 +152,7 @@ def test_a_threshold_above_every_result_misses_everything(use_numba):
     false positive, on both paths (the numba path once indexed an empty distance buffer)."""
     from numba_switch import numba_enabled
 
-    from easypoly.eval.nuscenes_fast_match import MISS, accumulate
+    from easypoly.eval.nuscenes.fast_match import MISS, accumulate
 
     gt = BoxTable(
         frame=np.array([0, 1]), xy=np.zeros((2, 2)), label=np.zeros(2, int),

@@ -11,20 +11,20 @@ import pytest
 from numba_switch import numba_enabled
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
-from easypoly.eval.nuscenes_fast import (
+from easypoly.eval.nuscenes.fast import (
     best_mota_threshold,
     box_outcomes,
     class_metric_data,
     evaluate_fast,
 )
-from easypoly.eval.nuscenes_fast_data import prepare
-from easypoly.eval.nuscenes_fast_match import MATCH, MISS, SWITCH, accumulate
-from easypoly.eval.nuscenes_fast_perturb import Perturbation, write_perturbed_submission
+from easypoly.eval.nuscenes.fast_data import prepare
+from easypoly.eval.nuscenes.fast_match import MATCH, MISS, SWITCH, accumulate
+from easypoly.sim.perturb import Perturbation, write_perturbed_submission
 
 
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory):
-    from easypoly.datasets.sim import simulate_world
+    from easypoly.sim import simulate_world
 
     out = tmp_path_factory.mktemp("outcomes")
     w = simulate_world(out / "world", scenes=2, samples=10, seed=8)

@@ -3,7 +3,7 @@
 Every figure of ``metrics_summary`` and every per-threshold value of ``metrics_details`` must
 agree to 1e-6. The worlds (B's simulator) carry ground truth without points and beyond the class
 range; bike racks are added around some bicycles and motorcycles. Submissions are perturbed
-ground truth (``nuscenes_fast_perturb``): exact boxes, jitter, gaps, id switches and swaps, false
+ground truth (``easypoly.sim.perturb``): exact boxes, jitter, gaps, id switches and swaps, false
 positives, near duplicates, wrong classes, empty samples, score variation, a class left out.
 The devkit is slow: keep the world at 2 scenes x 10 samples.
 """
@@ -20,9 +20,9 @@ import pytest
 pytest.importorskip("nuscenes")
 pytest.importorskip("motmetrics")
 
-from easypoly.datasets.sim import simulate_world  # noqa: E402
-from easypoly.eval.nuscenes_fast import evaluate_fast  # noqa: E402
-from easypoly.eval.nuscenes_fast_perturb import (  # noqa: E402
+from easypoly.eval.nuscenes.fast import evaluate_fast  # noqa: E402
+from easypoly.sim import simulate_world  # noqa: E402
+from easypoly.sim.perturb import (  # noqa: E402
     PERFECT,
     Perturbation,
     perturbed_submission,

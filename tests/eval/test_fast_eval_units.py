@@ -14,17 +14,17 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from easypoly.errors import InputError
-from easypoly.eval import nuscenes_fast_kernel as kern
-from easypoly.eval.nuscenes_fast import evaluate_fast, recall_thresholds
-from easypoly.eval.nuscenes_fast_data import (
+from easypoly.eval.nuscenes import fast_kernel as kern
+from easypoly.eval.nuscenes.fast import evaluate_fast, recall_thresholds
+from easypoly.eval.nuscenes.fast_data import (
     BoxTable,
     Frames,
     in_bike_racks,
     interpolate,
     track_mean_scores,
 )
-from easypoly.eval.nuscenes_fast_match import devkit_distances, min_cost_assignment
-from easypoly.eval.nuscenes_fast_perturb import PERFECT, perturbed_submission
+from easypoly.eval.nuscenes.fast_match import devkit_distances, min_cost_assignment
+from easypoly.sim.perturb import PERFECT, perturbed_submission
 
 coords = st.floats(-3000, 3000, allow_nan=False, width=64)
 
@@ -169,7 +169,7 @@ def test_recall_thresholds_sampling():
 
 @pytest.fixture(scope="module")
 def small_world(tmp_path_factory):
-    from easypoly.datasets.sim import simulate_world
+    from easypoly.sim import simulate_world
 
     return simulate_world(tmp_path_factory.mktemp("fast_units"), scenes=2, samples=8, seed=2)
 
@@ -264,15 +264,15 @@ def test_invalid_submissions_name_the_sample(small_world, tmp_path, edit, messag
 
 def test_compiled_numpy_and_chunked_paths_agree(small_world, tmp_path, monkeypatch):
     from easypoly import _numba
-    from easypoly.eval import nuscenes_fast_match
-    from easypoly.eval.nuscenes_fast_perturb import Perturbation
+    from easypoly.eval.nuscenes import fast_match
+    from easypoly.sim.perturb import Perturbation
 
     w = small_world
     crowded = Perturbation(jitter=1.0, swap=0.2, duplicate=0.5, false_positives=3.0)
     path = _write(tmp_path / "c.json", perturbed_submission(
         w.dataroot, w.version, w.split, seed=7, perturbation=crowded))  # fmt: skip
     reference = evaluate_fast(w.dataroot, w.version, w.split, path)
-    monkeypatch.setattr(nuscenes_fast_match, "_DISTANCE_BUDGET", 64)  # many small chunks
+    monkeypatch.setattr(fast_match, "_DISTANCE_BUDGET", 64)  # many small chunks
     chunked = evaluate_fast(w.dataroot, w.version, w.split, path)
     monkeypatch.setitem(_numba._state, "enabled", False)
     plain = evaluate_fast(w.dataroot, w.version, w.split, path)

@@ -14,7 +14,7 @@ from shared_data import KITTI
 from easypoly.config import load_config
 from easypoly.datasets.kitti import read_labels
 from easypoly.datasets.kitti.run import load_split_inputs, track_split
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.mot import evaluate_class
 
 SEQMAP = "0012 empty 000000 000078\n0013 empty 000000 000340\n"
 #: class -> (sAMOTA, MOTA) in percent, IDS, FP, FN

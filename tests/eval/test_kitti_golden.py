@@ -14,7 +14,7 @@ from shared_data import KITTI
 from easypoly.config import load_config
 from easypoly.datasets.kitti import read_labels
 from easypoly.datasets.kitti.run import load_split_inputs, track_level_scores, track_split
-from easypoly.eval.kitti import evaluate_class
+from easypoly.eval.kitti.mot import evaluate_class
 
 #: score column -> class -> (sAMOTA, MOTA) in percent, benchmarks/kitti_bench.py, kitti preset.
 GOLDEN = {

@@ -14,7 +14,7 @@ from easypoly.datasets.kitti import (
     write_results,
 )
 from easypoly.errors import InputError
-from easypoly.eval.hota import (
+from easypoly.eval.kitti.hota import (
     box_ioa,
     box_iou,
     evaluate_hota,

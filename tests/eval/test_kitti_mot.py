@@ -7,13 +7,8 @@ from hypothesis import strategies as st
 from shared_data import KITTI, needs_kitti
 
 from easypoly.datasets.kitti import KittiObjects
-from easypoly.eval.kitti import (
-    bev_intersection,
-    evaluate_class,
-    evaluate_kitti,
-    iou_3d_camera,
-    recall_thresholds,
-)
+from easypoly.eval.kitti.iou import bev_intersection, iou_3d_camera
+from easypoly.eval.kitti.mot import evaluate_class, evaluate_kitti, recall_thresholds
 
 
 def _quad(x, z, l, w, ry):

@@ -12,10 +12,10 @@ import pytest
 
 from easypoly.cli import main
 from easypoly.datasets.nuscenes import load_split, submission_from_ground_truth, write_submission
-from easypoly.datasets.sim import simulate_world
 from easypoly.errors import InputError, MissingExtraError
-from easypoly.eval.official import evaluate_official
-from easypoly.eval.report import format_metrics_table, write_metrics_summary
+from easypoly.eval.nuscenes.official import evaluate_official
+from easypoly.eval.nuscenes.report import format_metrics_table, write_metrics_summary
+from easypoly.sim import simulate_world
 from easypoly.tracks import TrackBoxes
 
 needs_devkit = pytest.mark.skipif(

@@ -11,13 +11,13 @@ from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
 from easypoly.datasets.kitti import read_results
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
-from easypoly.datasets.sim import simulate_world
 from easypoly.errors import InputError
 from easypoly.offline import postprocess
 from easypoly.pipeline.executors import run_scenes
 from easypoly.pipeline.scene import SceneInput, SceneResult, assign_global_ids, run_scene
+from easypoly.sim import simulate_world
 
-evaluate_fast = pytest.importorskip("easypoly.eval.nuscenes_fast").evaluate_fast
+evaluate_fast = pytest.importorskip("easypoly.eval.nuscenes.fast").evaluate_fast
 
 OFFLINE = {"offline.enabled": True}
 

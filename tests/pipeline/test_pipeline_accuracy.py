@@ -15,12 +15,12 @@ import pytest
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
-from easypoly.datasets.sim import simulate_world
 from easypoly.pipeline.executors import run_scenes
 from easypoly.pipeline.scene import assign_global_ids
+from easypoly.sim import simulate_world
 from easypoly.tracks import TrackBoxes
 
-evaluate_fast = pytest.importorskip("easypoly.eval.nuscenes_fast").evaluate_fast
+evaluate_fast = pytest.importorskip("easypoly.eval.nuscenes.fast").evaluate_fast
 
 SEEDS = (30, 31, 32, 33, 34, 35)
 

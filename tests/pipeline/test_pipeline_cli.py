@@ -10,7 +10,7 @@ import yaml
 from easypoly.cli import main
 from easypoly.config import load_config
 from easypoly.datasets.nuscenes import load_split, read_submission
-from easypoly.datasets.sim import simulate_world
+from easypoly.sim import simulate_world
 
 
 @pytest.fixture(scope="module")

@@ -14,8 +14,8 @@ import yaml
 from faults import alive, finish, marks_of, start, temporaries, wait_for
 
 from easypoly.cli import main
-from easypoly.datasets.sim import simulate_world
 from easypoly.pipeline.executors import usable_cores
+from easypoly.sim import simulate_world
 
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's"

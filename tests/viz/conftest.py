@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from easypoly.datasets.sim import simulate_world
-from easypoly.eval.nuscenes_fast_perturb import Perturbation, write_perturbed_submission
+from easypoly.sim import simulate_world
+from easypoly.sim.perturb import Perturbation, write_perturbed_submission
 
 #: Misses (drops, gaps the evaluator interpolates), switches, jitter and false positives.
 ERRORS = Perturbation(drop=0.15, new_id=0.05, swap=0.03, jitter=0.6, false_positives=2.0)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from easypoly.eval.nuscenes_fast import tracking_config
-from easypoly.eval.nuscenes_fast_perturb import Perturbation, write_perturbed_submission
+from easypoly.eval.nuscenes.fast import tracking_config
+from easypoly.sim.perturb import Perturbation, write_perturbed_submission
 from easypoly.viz import metric_curves, plot_curves
 
 pytest.importorskip("matplotlib")

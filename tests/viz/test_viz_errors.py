@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
-from easypoly.eval.nuscenes_fast import evaluate_fast
+from easypoly.eval.nuscenes.fast import evaluate_fast
 from easypoly.viz import layer, plot_error_summary, split_errors
 from easypoly.viz.errors import MISS, error_figure
 

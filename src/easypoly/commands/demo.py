@@ -42,13 +42,13 @@ def _evaluate(world, results: Path, out_dir: Path, official: bool) -> tuple[dict
     """Metrics summary and the name of the evaluator used."""
     if not official:
         try:
-            from easypoly.eval.nuscenes_fast import evaluate_fast
+            from easypoly.eval.nuscenes.fast import evaluate_fast
         except ImportError:
             official = True
         else:
             summary = evaluate_fast(world.dataroot, world.version, world.split, results, out_dir)
             return summary, "fast evaluator"
-    from easypoly.eval.official import evaluate_official
+    from easypoly.eval.nuscenes.official import evaluate_official
 
     summary = evaluate_official(world.dataroot, world.version, world.split, results, out_dir)
     return summary, "nuScenes devkit"
@@ -61,11 +61,11 @@ def run(args: argparse.Namespace) -> int:
     from easypoly.config import load_config, parse_overrides
     from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
     from easypoly.datasets.nuscenes.submission import warm_up_io
-    from easypoly.datasets.sim import simulate_world
-    from easypoly.eval.report import format_metrics_table
+    from easypoly.eval.nuscenes.report import format_metrics_table
     from easypoly.io_utils import check_output_dir
     from easypoly.pipeline.executors import plan_workers, run_scenes
     from easypoly.pipeline.scene import assign_global_ids, warm_up
+    from easypoly.sim import simulate_world
 
     if args.keep:
         check_output_dir(args.keep, "--keep")  # before any work

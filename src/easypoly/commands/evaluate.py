@@ -31,11 +31,11 @@ def compute_metrics(
     import tempfile
 
     if not official:
-        from easypoly.eval.nuscenes_fast import evaluate_fast
+        from easypoly.eval.nuscenes.fast import evaluate_fast
 
         return "easypoly fast evaluator", evaluate_fast(dataroot, version, split, results)
 
-    from easypoly.eval.official import evaluate_official
+    from easypoly.eval.nuscenes.official import evaluate_official
 
     with tempfile.TemporaryDirectory(prefix="easypoly-eval-") as work:
         return "official nuScenes devkit", evaluate_official(
@@ -45,7 +45,7 @@ def compute_metrics(
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate, print the table, optionally write the summary."""
-    from easypoly.eval.report import format_metrics_table, write_metrics_summary
+    from easypoly.eval.nuscenes.report import format_metrics_table, write_metrics_summary
     from easypoly.io_utils import check_input_file, check_output_file
 
     check_input_file(args.results, "--results", must_exist=False)  # the reader names a missing one

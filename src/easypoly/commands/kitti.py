@@ -268,8 +268,9 @@ def _eval(args: argparse.Namespace) -> int:
     from easypoly.datasets.kitti import read_seqmap
     from easypoly.datasets.kitti.run import INCOMPLETE_MARKER, confident_tracks
     from easypoly.errors import EasyPolyError
-    from easypoly.eval.hota import DISTRACTORS, evaluate_sequences, load_pairs
-    from easypoly.eval.kitti import CLASS_RULES, evaluate_class
+    from easypoly.eval.kitti.hota import DISTRACTORS, evaluate_sequences, load_pairs
+    from easypoly.eval.kitti.mot import evaluate_class
+    from easypoly.eval.kitti.prepare import CLASS_RULES
     from easypoly.io_utils import atomic_write_json, check_output_file
 
     if args.out_metrics:

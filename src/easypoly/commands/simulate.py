@@ -32,8 +32,8 @@ def run(args: argparse.Namespace) -> int:
     """Simulate and print where the dataroot and detections were written."""
     import time
 
-    from easypoly.datasets.sim import simulate_world
     from easypoly.io_utils import check_output_dir
+    from easypoly.sim import simulate_world
 
     check_output_dir(args.out, "--out")  # before any work
     start = time.perf_counter()

@@ -237,7 +237,7 @@ def _summary(args: argparse.Namespace) -> int:
 
 def _curves(args: argparse.Namespace) -> int:
     from easypoly.errors import InputError
-    from easypoly.eval.nuscenes_fast import THRESHOLD_METRICS
+    from easypoly.eval.nuscenes.fast import THRESHOLD_METRICS
     from easypoly.viz._mpl import save_png
     from easypoly.viz.curves import metric_curves, plot_curves
 

@@ -1,1 +1,1 @@
-"""Dataset formats: nuScenes, KITTI tracking, and the synthetic world."""
+"""Dataset formats: nuScenes and KITTI tracking (the synthetic world is :mod:`easypoly.sim`)."""

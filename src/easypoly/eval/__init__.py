@@ -1,1 +1,1 @@
-"""Evaluation: official nuScenes devkit, fast nuScenes metrics, KITTI and HOTA."""
+"""Evaluation: nuScenes metrics (:mod:`.nuscenes`), KITTI metrics (:mod:`.kitti`), bootstrap."""

@@ -16,8 +16,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
-from easypoly.eval.nuscenes_fast import metrics_from_prepared
-from easypoly.eval.nuscenes_fast_data import BoxTable, Prepared
+from easypoly.eval.nuscenes.fast import metrics_from_prepared
+from easypoly.eval.nuscenes.fast_data import BoxTable, Prepared
 
 __all__ = [
     "PairedBootstrap",

@@ -33,9 +33,9 @@ def metric_curves(
 ) -> tuple[dict, dict[str, dict[str, np.ndarray]]]:
     """(metrics summary, per-class metric data) of ``results`` from the fast evaluator: for each
     class, (40,) arrays ``confidence``, ``recall_hypo`` and one per metric
-    (:func:`easypoly.eval.nuscenes_fast.class_metric_data`)."""
-    from easypoly.eval.nuscenes_fast import metrics_from_prepared
-    from easypoly.eval.nuscenes_fast_data import prepare
+    (:func:`easypoly.eval.nuscenes.fast.class_metric_data`)."""
+    from easypoly.eval.nuscenes.fast import metrics_from_prepared
+    from easypoly.eval.nuscenes.fast_data import prepare
 
     return metrics_from_prepared(prepare(dataroot, version, split, results))
 
@@ -62,7 +62,7 @@ def plot_curves(
     ``"<run>:<class>:<metric>"`` (``get_gid``); the legend gives each run's AMOTA."""
     from matplotlib.lines import Line2D
 
-    from easypoly.eval.nuscenes_fast import MIN_RECALL, tracking_config
+    from easypoly.eval.nuscenes.fast import MIN_RECALL, tracking_config
 
     cfg = tracking_config()
     colors, pretty = cfg["tracking_colors"], cfg["pretty_tracking_names"]

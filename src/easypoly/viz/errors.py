@@ -1,7 +1,7 @@
 """Error views: the fast evaluator's false positives, misses and ID switches, drawn per frame.
 
 The verdicts are the evaluator's own matching at each class's best-MOTA threshold
-(:func:`easypoly.eval.nuscenes_fast.box_outcomes`); a per-scene summary page ranks the scenes.
+(:func:`easypoly.eval.nuscenes.fast.box_outcomes`); a per-scene summary page ranks the scenes.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from easypoly.eval.nuscenes_fast_data import BoxTable, Frames
+    from easypoly.eval.nuscenes.fast_data import BoxTable, Frames
 
 MISS, MATCH, SWITCH = 0, 1, 2
 
@@ -113,12 +113,12 @@ def split_errors(
     classes: Sequence[str] | None = None,
 ) -> SplitErrors:
     """Evaluate ``results`` on ``split`` with the fast evaluator and keep its verdict on every
-    box at each class's best-MOTA threshold (:func:`easypoly.eval.nuscenes_fast.box_outcomes`).
+    box at each class's best-MOTA threshold (:func:`easypoly.eval.nuscenes.fast.box_outcomes`).
     ``classes`` restricts the boxes to those classes. Summed over the split, the false positives,
     misses and switches are the summary's FP, FN and IDS."""
     from easypoly.datasets.nuscenes import load_split
-    from easypoly.eval.nuscenes_fast import best_mota_threshold, box_outcomes, metrics_from_prepared
-    from easypoly.eval.nuscenes_fast_data import prepare
+    from easypoly.eval.nuscenes.fast import best_mota_threshold, box_outcomes, metrics_from_prepared
+    from easypoly.eval.nuscenes.fast_data import prepare
 
     prepared = prepare(dataroot, version, split, results)
     summary, per_class = metrics_from_prepared(prepared)

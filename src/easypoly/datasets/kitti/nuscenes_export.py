@@ -59,10 +59,10 @@ from easypoly.boxes import wrap_angle
 from easypoly.datasets.kitti.ego_motion import estimate_ego_poses, to_world
 from easypoly.datasets.kitti.files import KittiObjects, read_detection_dir, read_labels, read_seqmap
 from easypoly.datasets.kitti.frames import camera_to_ground
-from easypoly.datasets.sim.detector import DETECTION_NAMES, SimDetections
-from easypoly.datasets.sim.world import ATTR, CAT, CATEGORIES, WorldTruth
 from easypoly.errors import InputError
 from easypoly.geometry.corners import corners_bev
+from easypoly.sim.detector import DETECTION_NAMES, SimDetections
+from easypoly.sim.truth import ATTR, CAT, CATEGORIES, WorldTruth
 
 VERSION = "v1.0-kitti"
 LEVELS: tuple[str, ...] = ("clean", "hard", "model")
@@ -361,7 +361,7 @@ def labels_to_truth(
     camera coordinates into the world frame (None: the camera frame of every sample is its
     world). Returns the :class:`WorldTruth` (``z`` per instance: its mean centre height) and
     the (N, T) centre heights per key frame, which
-    :func:`~easypoly.datasets.sim.writer.write_dataroot` writes. An instance is a (scene,
+    :func:`~easypoly.sim.writer.write_dataroot` writes. An instance is a (scene,
     KITTI track id); its size is its first row's (KITTI gives one size per track).
     """
     S, T, step = len(layout.names), layout.max_samples, layout.step
@@ -838,8 +838,8 @@ def model_detections(
     and clutter outside the camera's field of view and key frames beyond a scene's ``samples``
     (S,) are dropped (the KITTI labels cover only the camera's view).
     """
-    from easypoly.datasets.sim.detector import simulate_detections
-    from easypoly.datasets.sim.profiles import load_profile
+    from easypoly.sim.detector import simulate_detections
+    from easypoly.sim.profiles import load_profile
 
     T = truth.n_samples
     dets = simulate_detections(truth, load_profile(profile), seed)
@@ -879,9 +879,9 @@ def export_benchmark(
     detector-like velocity (:func:`add_velocity`; twice the noise on hard), ``"none"`` 0.
     """
     from easypoly.datasets.nuscenes.submission import DEFAULT_META
-    from easypoly.datasets.sim import PREDEFINED_SPLITS
-    from easypoly.datasets.sim.writer import write_dataroot, write_detections
-    from easypoly.eval.nuscenes_fast_data import CLASS_RANGE
+    from easypoly.eval.nuscenes.fast_data import CLASS_RANGE
+    from easypoly.sim import PREDEFINED_SPLITS
+    from easypoly.sim.writer import write_dataroot, write_detections
 
     seqmap_path, out = Path(seqmap_path), Path(out)
     split = split or f"kitti_{seqmap_path.stem}"

@@ -51,7 +51,7 @@ def track_level_scores(objects: KittiObjects) -> KittiObjects:
 
     The KITTI 3D MOT protocol ranks tracks by their mean score anyway; writing that mean makes
     the ranking explicit, and the rounding makes it exact in binary, so the reference
-    evaluation's repeated re-averaging (see :mod:`easypoly.eval.kitti`) leaves it unchanged:
+    evaluation's repeated re-averaging (see :mod:`easypoly.eval.kitti.mot`) leaves it unchanged:
     ``n`` copies of ``k * 2**-32`` sum exactly while ``n * |score| < 2**21``.
     """
     if not len(objects.frame):

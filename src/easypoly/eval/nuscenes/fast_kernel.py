@@ -1,4 +1,4 @@
-"""Compiled (numba) path of :func:`easypoly.eval.nuscenes_fast_match.accumulate`.
+"""Compiled (numba) path of :func:`easypoly.eval.nuscenes.fast_match.accumulate`.
 
 Same semantics as the numpy path, organised for speed:
 
@@ -7,7 +7,7 @@ Same semantics as the numpy path, organised for speed:
    matrix product makes the same BLAS call per matrix, so the numbers are the same);
 2. a kernel walks the frames and thresholds, applying continuity and forced assignments itself;
    when an assignment is not forced it returns, the caller solves it with
-   :func:`~easypoly.eval.nuscenes_fast_match.min_cost_assignment` (scipy), and the kernel resumes
+   :func:`~easypoly.eval.nuscenes.fast_match.min_cost_assignment` (scipy), and the kernel resumes
    (the last solution is reused while the next threshold poses the same problem).
 """
 

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from easypoly import _numba
-from easypoly.eval import nuscenes_fast_kernel as kern
-from easypoly.eval.nuscenes_fast_data import BoxTable
-from easypoly.eval.nuscenes_fast_kernel import GATE, MATCH, MISS, SWITCH
+from easypoly.eval.nuscenes import fast_kernel as kern
+from easypoly.eval.nuscenes.fast_data import BoxTable
+from easypoly.eval.nuscenes.fast_kernel import GATE, MATCH, MISS, SWITCH
 
 __all__ = [
     "GATE",

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from easypoly.boxes import quaternion_from_yaw
-from easypoly.datasets.sim.detector import DETECTION_NAMES, SimDetections
-from easypoly.datasets.sim.world import ATTRIBUTES, CATEGORIES, KEY_DT, WorldTruth
 from easypoly.io_utils import atomic_write_bytes, atomic_write_json
+from easypoly.sim.detector import DETECTION_NAMES, SimDetections
+from easypoly.sim.truth import ATTRIBUTES, CATEGORIES, KEY_DT, WorldTruth
 
 MAP_FILE = "maps/synth_semantic_prior.png"
 _VISIBILITY = (("1", "v0-40"), ("2", "v40-60"), ("3", "v60-80"), ("4", "v80-100"))

@@ -1,7 +1,7 @@
-"""Simulated 3D detector: turns a :class:`~easypoly.datasets.sim.world.WorldTruth` into boxes.
+"""Simulated 3D detector: turns a :class:`~easypoly.sim.truth.WorldTruth` into boxes.
 
 Per detection class (the nuScenes detection classes of the world's categories) the profile
-(:mod:`easypoly.datasets.sim.profiles`) gives:
+(:mod:`easypoly.sim.profiles`) gives:
 
 * recall as a table over range, times a factor per partial-occlusion level; boxes without lidar
   points are never detected. Misses persist: a two-state Markov chain per object with
@@ -30,8 +30,8 @@ from functools import cache
 
 import numpy as np
 
-from easypoly.datasets.sim.profiles import Profile, table
-from easypoly.datasets.sim.world import ATTR, CATEGORIES, WorldTruth
+from easypoly.sim.profiles import Profile, table
+from easypoly.sim.truth import ATTR, CATEGORIES, WorldTruth
 
 #: Detection classes the simulator emits (nuScenes detection names).
 DETECTION_NAMES: tuple[str, ...] = (
@@ -71,7 +71,7 @@ class SimDetections:
     ``sample`` (M,) = scene · T + key frame; ``center`` (M, 3); ``size`` (M, 3) w, l, h;
     ``yaw`` (M,); ``velocity`` (M, 2); ``logit`` (M,) and ``score`` = sigmoid(logit);
     ``label`` (M,) index into :data:`DETECTION_NAMES`; ``attribute`` (M,) index into
-    :data:`~easypoly.datasets.sim.world.ATTRIBUTES` or -1; ``truth`` (M,) object index of a true
+    :data:`~easypoly.sim.truth.ATTRIBUTES` or -1; ``truth`` (M,) object index of a true
     positive or duplicate, -1 for clutter; ``duplicate`` (M,) bool.
     """
 

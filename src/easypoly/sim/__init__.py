@@ -1,6 +1,9 @@
-"""Built-in synthetic world: a nuScenes-format dataroot and simulated detections.
+"""Test data: a synthetic nuScenes-format world with simulated detections; perturbed
+ground-truth submissions (:mod:`.perturb`).
 
-``simulate_world(out_dir)`` draws the ground truth (:mod:`.world`), runs a simulated detector
+``simulate_world(out_dir)`` draws the ground truth (:mod:`.world`; the data model in
+:mod:`.truth`, agents in :mod:`.agents` and :mod:`.scene`, their motion in :mod:`.motion`,
+occlusion in :mod:`.occlusion`), runs a simulated detector
 calibrated by a profile (:mod:`.profiles`, :mod:`.detector`; ``kitti`` fitted on KITTI PointRCNN
 by ``scripts/calibrate_detector.py``, ``centerpoint`` harsher, the default) and writes the
 devkit-loadable tables plus ``detections.json`` (:mod:`.writer`). Deterministic in ``seed``.
@@ -50,10 +53,10 @@ def simulate_world(
     (13 tables and ``splits.json``), ``<out_dir>/maps/*.png`` and ``<out_dir>/detections.json``.
     """
     from easypoly import progress
-    from easypoly.datasets.sim.detector import simulate_detections
-    from easypoly.datasets.sim.profiles import load_profile
-    from easypoly.datasets.sim.world import generate_truth
-    from easypoly.datasets.sim.writer import write_dataroot
+    from easypoly.sim.detector import simulate_detections
+    from easypoly.sim.profiles import load_profile
+    from easypoly.sim.world import generate_truth
+    from easypoly.sim.writer import write_dataroot
 
     if int(scenes) < 1:
         raise InputError(f"scenes must be at least 1, got {scenes}")
@@ -90,7 +93,7 @@ def simulate_world(
 
 def _write_sim_detections(dets, sample_tokens, dataroot, profile, scenes, samples, seed, density):
     from easypoly.datasets.nuscenes.submission import DEFAULT_META
-    from easypoly.datasets.sim.writer import write_detections
+    from easypoly.sim.writer import write_detections
 
     meta = {
         **DEFAULT_META,

@@ -42,241 +42,19 @@ Figures are fractions (MOTA 0.8624 is the table's 86.24).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from easypoly.datasets.kitti.files import KittiObjects, read_seqmap
-from easypoly.errors import InputError
-from easypoly.eval.hota import load_pairs
+from easypoly.eval.kitti.hota import load_pairs
+from easypoly.eval.kitti.prepare import CLASS_RULES, ClassData, prepare_class
 
-#: Class -> (substrings that load a row, the neighbouring (ignored) type).
-CLASS_RULES: dict[str, tuple[tuple[str, ...], str | None]] = {
-    "car": (("car", "van"), "van"),
-    "pedestrian": (("pedestrian", "person_sitting"), "person_sitting"),
-    "cyclist": (("cyclist",), None),
-}
 N_SAMPLE_POINTS = 41  # recall levels 0, 1/40, ..., 1; level 0 is dropped
 _BIG = 1e9  # cost of a pair that may not match (as in the reference)
 
 
-# ---------------------------------------------------------------------------- 3D IoU
-def _bev_corners(location: np.ndarray, dimensions: np.ndarray, ry: np.ndarray) -> np.ndarray:
-    """(N, 4, 2) BEV corners (camera x, z) of bottom-centred camera boxes."""
-    h, w, l = dimensions.T
-    c, s = np.cos(ry), np.sin(ry)
-    sx = np.array([0.5, 0.5, -0.5, -0.5])[None, :] * l[:, None]
-    sz = np.array([0.5, -0.5, -0.5, 0.5])[None, :] * w[:, None]
-    x = c[:, None] * sx + s[:, None] * sz + location[:, 0:1]
-    z = -s[:, None] * sx + c[:, None] * sz + location[:, 2:3]
-    return np.stack([x, z], axis=-1)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _inside(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """(P, K) whether each of K points lies in (or on) the convex quad ``poly`` (P, 4, 2)."""
-    edge = np.roll(poly, -1, axis=1) - poly  # (P, 4, 2)
-    rel = points[:, :, None, :] - poly[:, None, :, :]  # (P, K, 4, 2)
-    cr = _cross(edge[:, None], rel)  # (P, K, 4)
-    tol = 1e-9 * np.maximum(1.0, np.abs(cr).max(axis=(1, 2), keepdims=True))
-    return np.all(cr >= -tol, axis=2) | np.all(cr <= tol, axis=2)
-
-
-def bev_intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P,) intersection areas of pairs of convex quads ``a``, ``b`` (P, 4, 2)."""
-    p = a.shape[0]
-    if p == 0:
-        return np.zeros(0)
-    ra = np.roll(a, -1, axis=1) - a  # edges of a (P, 4, 2)
-    rb = np.roll(b, -1, axis=1) - b
-    qp = b[:, None, :, :] - a[:, :, None, :]  # (P, 4a, 4b, 2)
-    denom = _cross(ra[:, :, None, :], rb[:, None, :, :])  # (P, 4, 4)
-    # (Nearly) parallel edges add no crossing; overlapping collinear edges are covered by the
-    # vertex-inside tests.
-    scale = np.linalg.norm(ra, axis=2)[:, :, None] * np.linalg.norm(rb, axis=2)[:, None, :]
-    crossing = np.abs(denom) > 1e-9 * scale
-    safe = np.where(crossing, denom, 1.0)
-    t = _cross(qp, rb[:, None, :, :]) / safe
-    u = _cross(qp, ra[:, :, None, :]) / safe
-    hit = crossing & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-    cross_pts = a[:, :, None, :] + t[..., None] * ra[:, :, None, :]
-    pts = np.concatenate([a, b, cross_pts.reshape(p, 16, 2)], axis=1)  # (P, 24, 2)
-    ok = np.concatenate([_inside(a, b), _inside(b, a), hit.reshape(p, 16)], axis=1)
-    count = ok.sum(1)
-    centre = (pts * ok[..., None]).sum(1) / np.maximum(count, 1)[:, None]
-    rel = pts - centre[:, None, :]
-    angle = np.where(ok, np.arctan2(rel[..., 1], rel[..., 0]), np.inf)
-    order = np.argsort(angle, axis=1)
-    rel = np.take_along_axis(rel, order[..., None], axis=1)
-    ok = np.take_along_axis(ok, order, axis=1)
-    rel = np.where(ok[..., None], rel, rel[:, :1, :])
-    area = 0.5 * np.abs(_cross(rel, np.roll(rel, -1, axis=1)).sum(1))
-    return np.where(count >= 3, area, 0.0)
-
-
-def iou_3d_camera(
-    loc_a: np.ndarray, dim_a: np.ndarray, ry_a: np.ndarray,
-    loc_b: np.ndarray, dim_b: np.ndarray, ry_b: np.ndarray,
-) -> np.ndarray:  # fmt: skip
-    """(P,) 3D IoU of paired camera boxes (bottom centres (P,3), ``h w l`` (P,3), ry (P,))."""
-    inter_bev = bev_intersection(_bev_corners(loc_a, dim_a, ry_a), _bev_corners(loc_b, dim_b, ry_b))
-    y_low = np.minimum(loc_a[:, 1], loc_b[:, 1])
-    y_high = np.maximum(loc_a[:, 1] - dim_a[:, 0], loc_b[:, 1] - dim_b[:, 0])
-    inter = inter_bev * np.maximum(0.0, y_low - y_high)
-    vol = np.prod(dim_a, axis=1) + np.prod(dim_b, axis=1) - inter
-    return inter / vol
-
-
-# ---------------------------------------------------------------------------- loading
-@dataclass
-class _ClassData:
-    """One class over the whole split: flat gt / tracker boxes and candidate pairs."""
-
-    gt_frame: np.ndarray  # global frame index per gt box, boxes sorted by frame
-    gt_traj: np.ndarray  # trajectory index per gt box
-    gt_ignored: np.ndarray
-    tr_frame: np.ndarray
-    tr_track: np.ndarray  # global track index per tracker box
-    tr_id: np.ndarray  # the id written in the file
-    tr_ignorable: np.ndarray  # neighbouring class, too small or inside DontCare
-    track_scores: list[np.ndarray]  # per track, its boxes' scores in file order (frame-sorted)
-    cand_gt: np.ndarray  # candidate pairs (IoU >= threshold): gt box, tracker box, IoU
-    cand_tr: np.ndarray
-    cand_iou: np.ndarray
-    traj_order: np.ndarray = field(init=False)  # gt boxes sorted by (trajectory, frame)
-
-    def __post_init__(self) -> None:
-        self.traj_order = np.lexsort((self.gt_frame, self.gt_traj))
-
-
-def _loaded(objects: KittiObjects, substrings: tuple[str, ...], drop_dont_care: bool) -> np.ndarray:
-    lower = np.char.lower(objects.obj_type.astype(str))
-    dont_care = lower == "dontcare"
-    keep = np.zeros(len(objects), dtype=bool)
-    for s in substrings:
-        keep |= np.char.find(lower, s) >= 0
-    keep &= ~dont_care & (objects.track_id != -1)
-    return keep if drop_dont_care else keep | dont_care
-
-
-def _frame_pairs(frame_a: np.ndarray, frame_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All (i, j) with frame_a[i] == frame_b[j]; both inputs sorted ascending."""
-    if len(frame_a) == 0 or len(frame_b) == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    start = np.searchsorted(frame_b, frame_a, side="left")
-    stop = np.searchsorted(frame_b, frame_a, side="right")
-    count = stop - start
-    i = np.repeat(np.arange(len(frame_a)), count)
-    offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    return i, start[i] + offset
-
-
-def _prepare(
-    labels: dict[str, KittiObjects],
-    results: dict[str, KittiObjects],
-    seqmap: list[tuple[str, int]],
-    cls: str,
-    threshold: float,
-    min_height: float,
-) -> _ClassData:
-    substrings, neighbour = CLASS_RULES[cls]
-    gts, trs, dcs, track_scores = [], [], [], []
-    frame_base, track_base, traj_base = 0, 0, 0
-    for seq, n_frames in seqmap:
-        gt, tr = labels[seq], results[seq]
-        for objects, kind in ((gt, "labels"), (tr, "results")):
-            if len(objects) and objects.frame.max() >= n_frames + 1:
-                raise InputError(
-                    f"sequence {seq} {kind}: frame {objects.frame.max()} beyond the seqmap's "
-                    f"{n_frames} frames"
-                )
-        g_all = gt.take(_loaded(gt, substrings, drop_dont_care=False))
-        is_dc = np.char.lower(g_all.obj_type.astype(str)) == "dontcare"
-        g, dc = g_all.take(~is_dc), g_all.take(is_dc)
-        t = tr.take(_loaded(tr, substrings, drop_dont_care=True))
-        t = t.take(np.argsort(t.frame, kind="stable"))
-        key = np.stack([t.frame, t.track_id], 1)
-        if len(t) and len(np.unique(key, axis=0)) != len(t):
-            raise InputError(f"sequence {seq} results: a (frame, id) pair repeats for class {cls}")
-        _, traj = np.unique(g.track_id, return_inverse=True)
-        ids, track = np.unique(t.track_id, return_inverse=True)
-        scores = np.where(np.isnan(t.score), -1.0, t.score)
-        order = np.argsort(track, kind="stable")
-        splits = np.cumsum(np.bincount(track, minlength=len(ids)))[:-1]
-        track_scores += np.split(scores[order], splits) if len(ids) else []
-        gts.append((g, g.frame + frame_base, traj + traj_base))
-        trs.append((t, t.frame + frame_base, track + track_base))
-        dcs.append((dc, dc.frame + frame_base))
-        frame_base += n_frames + 1
-        track_base += len(ids)
-        traj_base += int(traj.max()) + 1 if len(traj) else 0
-
-    g = KittiObjects.concat([x[0] for x in gts])
-    gf = np.concatenate([x[1] for x in gts]) if gts else np.zeros(0, dtype=np.int64)
-    gtraj = np.concatenate([x[2] for x in gts]) if gts else np.zeros(0, dtype=np.int64)
-    t = KittiObjects.concat([x[0] for x in trs])
-    tf = np.concatenate([x[1] for x in trs]) if trs else np.zeros(0, dtype=np.int64)
-    ttrack = np.concatenate([x[2] for x in trs]) if trs else np.zeros(0, dtype=np.int64)
-    dc = KittiObjects.concat([x[0] for x in dcs])
-    dcf = np.concatenate([x[1] for x in dcs]) if dcs else np.zeros(0, dtype=np.int64)
-    go, to, do = (np.argsort(f, kind="stable") for f in (gf, tf, dcf))
-    g, gf, gtraj = g.take(go), gf[go], gtraj[go]
-    t, tf, ttrack = t.take(to), tf[to], ttrack[to]
-    dc, dcf = dc.take(do), dcf[do]
-
-    lower_gt = np.char.lower(g.obj_type.astype(str))
-    gt_ignored = (g.occluded > 2) | (g.truncated.astype(np.int64) > 0)
-    lower_tr = np.char.lower(t.obj_type.astype(str))
-    ignorable = np.abs(t.bbox[:, 1] - t.bbox[:, 3]) <= min_height
-    if neighbour is not None:
-        gt_ignored |= lower_gt == neighbour
-        ignorable |= lower_tr == neighbour
-    ti, di = _frame_pairs(tf, dcf)
-    if len(ti):
-        ioa = _box_ioa_pairs(t.bbox[ti], dc.bbox[di])
-        ignorable |= np.bincount(ti[ioa > 0.5], minlength=len(t)) > 0
-
-    gi, tj = _frame_pairs(gf, tf)
-    # Cheap rejection: BEV centres farther apart than the sum of the half diagonals.
-    radius_g = 0.5 * np.hypot(g.dimensions[:, 1], g.dimensions[:, 2])
-    radius_t = 0.5 * np.hypot(t.dimensions[:, 1], t.dimensions[:, 2])
-    d = g.location[gi][:, [0, 2]] - t.location[tj][:, [0, 2]]
-    near = np.hypot(d[:, 0], d[:, 1]) <= radius_g[gi] + radius_t[tj] + 1e-6
-    gi, tj = gi[near], tj[near]
-    iou = iou_3d_camera(
-        g.location[gi], g.dimensions[gi], g.rotation_y[gi],
-        t.location[tj], t.dimensions[tj], t.rotation_y[tj],
-    )  # fmt: skip
-    valid = 1.0 - iou <= 1.0 - threshold
-    return _ClassData(
-        gt_frame=gf,
-        gt_traj=gtraj,
-        gt_ignored=gt_ignored,
-        tr_frame=tf,
-        tr_track=ttrack,
-        tr_id=t.track_id,
-        tr_ignorable=ignorable,
-        track_scores=track_scores,
-        cand_gt=gi[valid],
-        cand_tr=tj[valid],
-        cand_iou=iou[valid],
-    )
-
-
-def _box_ioa_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P,) intersection over the area of ``a`` for paired 2D boxes (0 when they do not meet)."""
-    w = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
-    h = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
-    meet = (w > 0) & (h > 0)
-    area = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    return np.where(meet, w * h / np.where(meet, area, 1.0), 0.0)
-
-
-# ---------------------------------------------------------------------------- matching
-def _match(data: _ClassData, kept_box: np.ndarray) -> np.ndarray:
+def _match(data: ClassData, kept_box: np.ndarray) -> np.ndarray:
     """Boolean over candidates: the per-frame matching among kept tracker boxes."""
     from scipy.optimize import linear_sum_assignment
 
@@ -303,7 +81,7 @@ def _match(data: _ClassData, kept_box: np.ndarray) -> np.ndarray:
     return is_pair
 
 
-def _trajectory_counts(data: _ClassData, gt_match: np.ndarray) -> tuple[int, int]:
+def _trajectory_counts(data: ClassData, gt_match: np.ndarray) -> tuple[int, int]:
     """(IDS, FRAG) over all ground-truth trajectories, given each gt box's matched id or -1."""
     order = data.traj_order
     g = gt_match[order]
@@ -358,7 +136,7 @@ class _Pass:
 
 
 def _run_pass(
-    data: _ClassData, track_mean: np.ndarray, score_threshold: float, valid: np.ndarray
+    data: ClassData, track_mean: np.ndarray, score_threshold: float, valid: np.ndarray
 ) -> _Pass:
     """One evaluation at a score threshold; updates the persistent ``valid`` flags in place."""
     box_mean = track_mean[data.tr_track]
@@ -441,7 +219,7 @@ def evaluate_class(
     NaN (the counts stay: FP counts the class's result boxes)."""
     if cls not in CLASS_RULES:
         raise ValueError(f"class must be one of {', '.join(CLASS_RULES)}, got {cls!r}")
-    data = _prepare(labels, results, seqmap, cls, iou_threshold, min_height)
+    data = prepare_class(labels, results, seqmap, cls, iou_threshold, min_height)
     lengths = np.array([len(s) for s in data.track_scores], dtype=np.int64)
     mean = _sequential_mean(data.track_scores)
     valid = np.zeros(len(data.tr_frame), dtype=bool)
@@ -501,11 +279,4 @@ def evaluate_kitti(
     }
 
 
-__all__ = [
-    "CLASS_RULES",
-    "bev_intersection",
-    "evaluate_class",
-    "evaluate_kitti",
-    "iou_3d_camera",
-    "recall_thresholds",
-]
+__all__ = ["evaluate_class", "evaluate_kitti", "recall_thresholds"]

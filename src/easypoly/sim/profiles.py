@@ -1,7 +1,7 @@
 """Detector profiles of the synthetic world: fitted or set numbers kept as JSON data.
 
 A profile file ``detector_<name>.json`` beside this module holds, per profile class, the recall
-and error tables that :mod:`easypoly.datasets.sim.detector` samples from. ``class_map`` says which
+and error tables that :mod:`easypoly.sim.detector` samples from. ``class_map`` says which
 profile class each simulated detection class uses (the KITTI profile has only car, pedestrian and
 cyclist); ``confusion`` gives per-class label-swap probabilities.
 """

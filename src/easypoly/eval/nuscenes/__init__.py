@@ -1,0 +1,1 @@
+"""nuScenes tracking metrics: the fast evaluator (``fast*``), the devkit wrapper, metric tables."""
