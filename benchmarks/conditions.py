@@ -78,24 +78,33 @@ def kitti_conditions(
     ]
 
 
-def synth_condition(cache: Path, part: str) -> Condition:
-    """The synthetic world of ``part``, simulated into ``cache`` once."""
+#: synthetic variants for checks of robustness (never tuned on; only built when named):
+#: name -> (detector profile, agent density)
+SYNTH_VARIANTS = {"synth-kitti": ("kitti", 1.0), "synth-dense": ("centerpoint", 2.0)}
+
+
+def synth_condition(cache: Path, part: str, name: str = "synth") -> Condition:
+    """The synthetic world of ``part`` (or its variant ``name`` of :data:`SYNTH_VARIANTS`: another
+    detector profile, a denser city), simulated into ``cache`` once."""
     from easypoly.sim import DEFAULT_SPLIT, DEFAULT_VERSION, simulate_world
 
     seed, scenes = SYNTH[part]
-    out = cache / f"synth-{part}"
+    detector, density = SYNTH_VARIANTS.get(name, ("centerpoint", 1.0))
+    out = cache / (f"synth-{part}" if name == "synth" else f"{name}-{part}")
     if not (out / "detections.json").is_file():
-        simulate_world(out, scenes=scenes, seed=seed)
-    return Condition("synth", out, DEFAULT_VERSION, DEFAULT_SPLIT, out / "detections.json")
+        simulate_world(out, scenes=scenes, seed=seed, detector=detector, density=density)
+    return Condition(name, out, DEFAULT_VERSION, DEFAULT_SPLIT, out / "detections.json")
 
 
 def conditions(
     data: Path | None, cache: Path, part: str, names: tuple[str, ...] | None = None
 ) -> list[Condition]:
-    """Every condition of ``part`` (KITTI ones only where ``data`` is given), or ``names``."""
+    """Every condition of ``part`` (KITTI ones only where ``data`` is given), or ``names``
+    (which may also name the :data:`SYNTH_VARIANTS`)."""
     out = [synth_condition(cache, part)]
     if data is not None:
         out = kitti_conditions(data, cache, part) + out
+    out += [synth_condition(cache, part, n) for n in SYNTH_VARIANTS if names and n in names]
     return [c for c in out if names is None or c.name in names]
 
 
