@@ -151,3 +151,56 @@ def test_sigterm_between_the_renames_waits_for_the_set(world, out, tmp_path):
     config = yaml.safe_load(out.with_suffix(".config.yaml").read_text())
     assert out.read_bytes().startswith(b'{"meta"') and config["association"]
     assert temporaries(out.parent) == []
+
+
+#: run_scenes on a process pool whose workers hold; once both hold, SIGINT is sent to a helper
+#: thread of the parent rather than to its main thread (the kernel may pick any thread)
+SIGNAL_TO_ANOTHER_THREAD = """
+import signal, sys, threading, time
+from pathlib import Path
+import easypoly.pipeline.executors as executors
+from easypoly.commands.track import scene_inputs
+from easypoly.config import load_config
+from easypoly.datasets.nuscenes import load_split, read_detections
+
+dataroot, version, split_name, detections, marks, with_progress = sys.argv[1:]
+marks = Path(marks)
+
+def held(*args, **kwargs):
+    (marks / str(threading.get_native_id())).write_text("")
+    while True:
+        time.sleep(0.1)
+
+def interrupt_this_thread():
+    while len(list(marks.iterdir())) < 2:
+        time.sleep(0.05)
+    signal.pthread_kill(threading.get_ident(), signal.SIGINT)
+
+executors.run_scene = held
+split = load_split(dataroot, version, split_name)
+scenes = scene_inputs(split, read_detections(detections, split))
+threading.Thread(target=interrupt_this_thread, daemon=True).start()
+progress = (lambda n: None) if with_progress == "1" else None
+try:
+    executors.run_scenes(load_config("fastpoly"), scenes, engine="process", workers=2,
+                         progress=progress)
+except KeyboardInterrupt:
+    print("interrupted")
+"""
+
+
+@pytest.mark.parametrize("with_progress", ["0", "1"])
+def test_a_signal_delivered_to_another_thread_still_stops_the_pool(world, tmp_path, with_progress):
+    """The main thread waits for the workers with a timeout, so that a Ctrl-C the kernel hands
+    to one of the pool's threads is acted on (a wait without one blocked for ever)."""
+    if usable_cores() < 2:
+        pytest.skip("a process pool needs 2 usable cores")
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    argv = [str(world.dataroot), world.version, world.split, str(world.detections_path),
+            str(marks), with_progress]  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", SIGNAL_TO_ANOTHER_THREAD, *argv],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0 and done.stdout.strip() == "interrupted", done.stderr
+    workers = [int(p.name) for p in marks.iterdir()]
+    wait_for(lambda: not any(alive(pid) for pid in workers), what="the workers to exit")

@@ -83,10 +83,16 @@ T = TypeVar("T")
 
 def _registered(kind: str, registry_of):
     """An AfterValidator accepting only names registered in ``registry_of()`` (read lazily, so
-    metrics or matchers registered later are accepted too)."""
+    metrics or matchers registered later are accepted too); a name not registered first loads
+    the installed plugins (:func:`easypoly.plugins.load_plugins`)."""
 
     def check(name: str) -> str:
         known = registry_of()
+        if name not in known:
+            from easypoly.plugins import load_plugins
+
+            load_plugins()
+            known = registry_of()
         if name not in known:
             raise ValueError(f"unknown {kind} {name!r} (known: {', '.join(sorted(known))})")
         return name

@@ -20,12 +20,28 @@ import math
 import numpy as np
 
 from easypoly._numba import njit
-from easypoly.motion.nonlinear import MIN_REAR_DISTANCE
+from easypoly.motion.linear import CA, CV
+from easypoly.motion.nonlinear import CTRA, MIN_REAR_DISTANCE, Bicycle
 
-__all__ = ["KERNEL_MODELS", "adapt_array", "kernel_spec", "predict_kernel", "update_kernel"]
+__all__ = [
+    "KERNEL_MODELS",
+    "adapt_array",
+    "has_kernel",
+    "kernel_spec",
+    "predict_kernel",
+    "update_kernel",
+]
 
 #: Motion models (by name) that the kernels implement.
 KERNEL_MODELS = ("cv", "ca", "ctra", "bicycle")
+_KERNEL_TYPES = (CV, CA, CTRA, Bicycle)
+
+
+def has_kernel(model) -> bool:
+    """The kernels implement ``model``: one of the built-in classes itself, not a subclass
+    (which may change the formulas but keep the name)."""
+    return type(model) in _KERNEL_TYPES
+
 
 _TWO_PI = 2.0 * math.pi
 

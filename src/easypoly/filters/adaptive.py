@@ -17,6 +17,8 @@ updates the scale, and the updated scale is used in that same update (prediction
 
 from __future__ import annotations
 
+import functools
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +29,8 @@ from easypoly.filters.kalman import UpdateResult, gain_update, innovation, predi
 from easypoly.motion.base import MotionModel, as_dt
 
 __all__ = ["AdaptiveNoise", "TrackFilter", "warm_up"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,9 @@ class TrackFilter:
     ``flip_heading``: correct measured headings that are off by more than pi/2 by pi;
     ``use_numba``: run the fused kernels of :mod:`easypoly.filters._kernels` (one call per
     group and step) instead of the vectorised numpy path; None = when numba is available.
-    Both give the same results (to rounding). Methods are pure: they return new arrays
+    Both give the same results (to rounding). The kernels implement the built-in CV, CA,
+    CTRA and Bicycle classes only: other models (CVBox, a subclass, a user's registered
+    model) take the numpy path. Methods are pure: they return new arrays
     (scales included).
     """
 
@@ -100,9 +106,11 @@ class TrackFilter:
             raise ValueError(
                 f"TrackFilter.weight_floor must lie in [0, 1], got {self.weight_floor}"
             )
-        if self.model.name not in _kernels.KERNEL_MODELS:
+        if not _kernels.has_kernel(self.model):
             if self.use_numba:
                 raise ValueError(f"no numba kernel for motion model {self.model.name!r}")
+            if not type(self.model).__module__.startswith("easypoly."):
+                _note_numpy_path(type(self.model))
             object.__setattr__(self, "_spec", None)
             return
         kind, var, qdiag, lr, max_slip, cog = _kernels.kernel_spec(self.model)
@@ -253,6 +261,16 @@ class TrackFilter:
             rso,
         )
         return UpdateResult(xo, Po, ro), rso
+
+
+@functools.cache
+def _note_numpy_path(cls: type) -> None:
+    """Log once per class that a motion model from outside the package runs on numpy."""
+    log.info(
+        "motion model %s.%s has no numba kernel: its tracks are filtered on the numpy path",
+        cls.__module__,
+        cls.__qualname__,
+    )
 
 
 def warm_up() -> None:

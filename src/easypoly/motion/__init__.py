@@ -4,7 +4,8 @@ Each model is a frozen dataclass of its noise and geometry parameters with the m
 ``f``, ``F``, ``f_and_F``, ``h``, ``H``, ``h_and_H``, ``Q``, ``R``, ``measurement``,
 ``init_state``, ``center``, ``yaw``, ``velocity`` (real vx, vy in m/s) and ``speed``; see
 :mod:`easypoly.motion.base` for the shared conventions. ``make_model(name, **params)``
-builds one by registered name.
+builds one by registered name; :func:`register_motion_model` adds a user's model (see
+``docs/extending.md``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ __all__ = [
     "MotionModel",
     "arc_integrals",
     "make_model",
+    "register_motion_model",
 ]
 
 MOTION_MODELS: dict[str, type[MotionModel]] = {
@@ -33,6 +35,21 @@ MOTION_MODELS: dict[str, type[MotionModel]] = {
     "ctra": CTRA,
     "bicycle": Bicycle,
 }
+
+
+def register_motion_model(name: str, cls: type[MotionModel]) -> type[MotionModel]:
+    """Add the :class:`MotionModel` subclass ``cls`` to :data:`MOTION_MODELS` under ``name``
+    (lower case; a name can be registered once); the config then accepts it as
+    ``motion.model``. A user model runs on the numpy path of the filters (the numba kernels
+    implement the built-in models only). Returns ``cls``."""
+    if not (isinstance(cls, type) and issubclass(cls, MotionModel)):
+        raise TypeError(f"motion model {name!r} must be a MotionModel subclass, got {cls!r}")
+    if name != name.lower():
+        raise ValueError(f"motion model names are lower case, got {name!r}")
+    if name in MOTION_MODELS:
+        raise ValueError(f"motion model {name!r} is already registered")
+    MOTION_MODELS[name] = cls
+    return cls
 
 
 def make_model(name: str, **params) -> MotionModel:

@@ -71,6 +71,8 @@ def _run_chunk(
     return results
 
 
+#: seconds between the main thread's checks for signals while it waits for pool workers
+_POLL_S = 0.2
 #: [plain config, chunks of scenes] of the process pool being started: forked workers read
 #: their chunk here rather than have it pickled to them (150 MB for a nuScenes-val-sized world)
 _INHERITED: list = []
@@ -286,12 +288,22 @@ def _run_process_pool(
             futures = [pool.submit(_run_chunk, plain, chunk) for chunk in chunks]
 
         def wait_some(pending: set[int]) -> list[int]:
-            done, _ = wait([futures[j] for j in pending], return_when=FIRST_COMPLETED)
-            return [j for j in pending if futures[j] in done]
+            # never block without a timeout: a signal the kernel hands to one of the pool's
+            # threads does not wake a main thread blocked on a lock, and its Python handler
+            # (Ctrl-C, SIGTERM) only runs once the main thread wakes
+            while True:
+                done, _ = wait([futures[j] for j in pending], _POLL_S, FIRST_COMPLETED)
+                if done:
+                    return [j for j in pending if futures[j] in done]
+
+        def get(j: int) -> list[SceneResult]:
+            while not futures[j].done():
+                wait_some({j})
+            return futures[j].result()
 
         results = _in_order(
-            len(futures), lambda j: futures[j].result(), lambda j: futures[j].done(),
-            wait_some, lambda j: len(chunks[j]), progress,
+            len(futures), get, lambda j: futures[j].done(), wait_some,
+            lambda j: len(chunks[j]), progress,
         )  # fmt: skip
     except BrokenProcessPool as error:
         _stop_pool(pool)
