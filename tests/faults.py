@@ -84,7 +84,17 @@ def _install(hold: str, marks: Path) -> None:
         raise SystemExit(f"unknown hold {hold!r}")
 
 
-def _ignore_sighup() -> None:
+def as_a_terminal_starts_it() -> None:
+    """``preexec_fn``: the signals a shell's foreground command takes as they come. A test run
+    started in the background by a non-interactive shell (``.ci/run &``) ignores SIGINT and
+    SIGQUIT (POSIX), ``nohup`` SIGHUP, and a child inherits that: a run to be stopped by them
+    must not."""
+    for sig in (signal.SIGINT, signal.SIGQUIT, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def _as_nohup_starts_it() -> None:
+    as_a_terminal_starts_it()
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
 
 
@@ -97,7 +107,7 @@ def start(hold: str, marks: Path, argv: list[str], nohup: bool = False) -> subpr
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_ignore_sighup if nohup else None,
+        preexec_fn=_as_nohup_starts_it if nohup else as_a_terminal_starts_it,
     )
 
 

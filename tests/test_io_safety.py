@@ -189,8 +189,17 @@ def test_output_set_is_all_or_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tracks.config.yaml", "tracks.json"]
 
 
+@pytest.fixture
+def ctrl_c_raises():
+    """SIGINT raises KeyboardInterrupt here, as in a terminal's foreground command, even when
+    the test run itself was started with it ignored (in the background by a script)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 @posix_only
-def test_signals_wait_for_the_end_of_a_deferred_section():
+def test_signals_wait_for_the_end_of_a_deferred_section(ctrl_c_raises):
     before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     with pytest.raises(Terminated) as info, terminate_on_signals():
         with deferred_signals():

@@ -11,7 +11,15 @@ import sys
 
 import pytest
 import yaml
-from faults import alive, finish, marks_of, start, temporaries, wait_for
+from faults import (
+    alive,
+    as_a_terminal_starts_it,
+    finish,
+    marks_of,
+    start,
+    temporaries,
+    wait_for,
+)
 
 from easypoly.cli import main
 from easypoly.pipeline.executors import usable_cores
@@ -200,7 +208,8 @@ def test_a_signal_delivered_to_another_thread_still_stops_the_pool(world, tmp_pa
     argv = [str(world.dataroot), world.version, world.split, str(world.detections_path),
             str(marks), with_progress]  # fmt: skip
     done = subprocess.run([sys.executable, "-c", SIGNAL_TO_ANOTHER_THREAD, *argv],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+                          capture_output=True, text=True, timeout=120,
+                          preexec_fn=as_a_terminal_starts_it)  # fmt: skip
     assert done.returncode == 0 and done.stdout.strip() == "interrupted", done.stderr
     workers = [int(p.name) for p in marks.iterdir()]
     wait_for(lambda: not any(alive(pid) for pid in workers), what="the workers to exit")
