@@ -21,6 +21,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
@@ -141,6 +143,36 @@ def wide_conditions(
         out.append(replace(first, name=f"synth@{seed}", dataroot=world,
                            detections=world / "detections.json"))  # fmt: skip
     return out
+
+
+#: ground-truth boxes from which a class counts fully in a condition's gain (the KITTI train
+#: sequences hold only ~100 cyclist and ~300 pedestrian boxes at 2 Hz)
+GT_FULL_WEIGHT = 1000
+
+
+def class_gains(labels: dict, ref: dict) -> tuple[float, dict[str, float]]:
+    """The AMOTA gains of the per-class metrics ``labels`` over ``ref`` (``label_metrics`` of a
+    summary): their mean weighted by ``min(1, ground-truth boxes / GT_FULL_WEIGHT)``, and
+    ``{class: gain}``, for the classes with ground truth (AMOTA units, not points)."""
+    classes = [c for c, v in ref["amota"].items() if np.isfinite(v)]
+    w = np.array([min(1.0, ref["gt"][c] / GT_FULL_WEIGHT) for c in classes])
+    g = np.array([labels["amota"][c] - ref["amota"][c] for c in classes])
+    return float((w * g).sum() / w.sum()), dict(zip(classes, g.tolist(), strict=True))
+
+
+def print_comparison(title: str, reference: str, rows: dict) -> None:
+    """A markdown table of ``rows`` ({name: {amota, diff, diff_ci, mota, ids, fp, fn}}), the
+    difference and its interval against ``reference`` in AMOTA points."""
+    print(f"| {title} | AMOTA | vs {reference} (95 % CI) | MOTA | IDS | FP | FN |")
+    print("|---|---|---|---|---|---|---|")
+    for name, r in rows.items():
+        lo, hi = r["diff_ci"]
+        print(
+            f"| {name} | {r['amota']:.3f} | {100 * r['diff']:+.2f} "
+            f"[{100 * lo:+.2f}, {100 * hi:+.2f}] | {r['mota']:.3f} | {r['ids']:.0f} "
+            f"| {r['fp']:.0f} | {r['fn']:.0f} |"
+        )
+    print()
 
 
 class Runner:

@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from conditions import Runner, conditions
+from conditions import Runner, conditions, print_comparison
 
 from easypoly.config.schema import CENTERPOINT_CIRCLE_RADIUS
 from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
@@ -136,16 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     val = report_on_val(args.data, args.cache, chosen, args.draws)
     for cond, rows in val.items():
         print(f"## {cond} (val)\n")
-        print("| NMS | AMOTA | vs greedy, train choice (95 % CI) | MOTA | IDS | FP | FN |")
-        print("|---|---|---|---|---|---|---|")
-        for name, r in rows.items():
-            lo, hi = r["diff_ci"]
-            print(
-                f"| {name} | {r['amota']:.3f} | {100 * r['diff']:+.2f} "
-                f"[{100 * lo:+.2f}, {100 * hi:+.2f}] | {r['mota']:.3f} | {r['ids']:.0f} "
-                f"| {r['fp']:.0f} | {r['fn']:.0f} |"
-            )
-        print()
+        print_comparison("NMS", "greedy, train choice", rows)
     print(f"total {time.perf_counter() - start:.0f} s")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -24,19 +24,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from conditions import Runner, wide_conditions
+from conditions import Runner, class_gains, wide_conditions
 
 GROUPS = ("clean", "hard", "model", "synth")
-#: ground-truth boxes from which a class counts fully in a gain (as robust_tune.py)
-GT_FULL_WEIGHT = 1000
-
-
-def gains(labels: dict, ref: dict) -> tuple[float, dict[str, float]]:
-    """(weighted mean per-class AMOTA gain, {class: gain}) of ``labels`` over ``ref`` (points)."""
-    classes = [c for c, v in ref["amota"].items() if np.isfinite(v)]
-    w = np.array([min(1.0, ref["gt"][c] / GT_FULL_WEIGHT) for c in classes])
-    g = np.array([100 * (labels["amota"][c] - ref["amota"][c]) for c in classes])
-    return float((w * g).sum() / w.sum()), dict(zip(classes, g.tolist(), strict=True))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         for r in runners:
             labels = r.summary("easypoly", overrides)["label_metrics"]
             group = next(g for g in GROUPS if g in r.condition.name)
-            per[group].append(gains(labels, base[r.condition.name]))
+            weighted, per_class = class_gains(labels, base[r.condition.name])
+            per[group].append((100 * weighted, {c: 100 * g for c, g in per_class.items()}))
         overall = np.array([np.mean([g for g, _ in per[k]]) for k in GROUPS])
         ped = np.array([np.mean([c["pedestrian"] for _, c in per[k]]) for k in GROUPS])
         print(f"| {name} | {overall.mean() + overall.min():+.2f} | "

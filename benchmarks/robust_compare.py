@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from conditions import Runner, conditions
+from conditions import Runner, conditions, print_comparison
 
 from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
@@ -134,17 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         results[cond.name] = rows
         print(f"\n## {cond.name} ({args.part}, {time.perf_counter() - start:.0f} s)\n")
         for table in args.tables:
-            ref = TABLES[table][1] or "fastpoly"
-            print(f"| {table} | AMOTA | vs {ref} (95 % CI) | MOTA | IDS | FP | FN |")
-            print("|---|---|---|---|---|---|---|")
-            for name, r in rows[table].items():
-                lo, hi = r["diff_ci"]
-                print(
-                    f"| {name} | {r['amota']:.3f} | {100 * r['diff']:+.2f} "
-                    f"[{100 * lo:+.2f}, {100 * hi:+.2f}] | {r['mota']:.3f} | {r['ids']:.0f} "
-                    f"| {r['fp']:.0f} | {r['fn']:.0f} |"
-                )
-            print()
+            print_comparison(table, TABLES[table][1] or "fastpoly", rows[table])
         if "headline" in rows:
             per = rows["headline"]["easypoly"]["per_class"]
             print(

@@ -29,12 +29,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from conditions import Runner, conditions
+from conditions import Runner, class_gains, conditions
 
 from easypoly.config import load_config
 
-#: ground-truth boxes from which a class counts fully in a condition's gain
-GT_FULL_WEIGHT = 1000
 FASTPOLY = load_config("fastpoly")
 STAGE1 = FASTPOLY.association.stage1.threshold.root
 DEATH = FASTPOLY.lifecycle.death.threshold.root
@@ -118,11 +116,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def gain(name: str, labels: dict) -> float:
         """Ground-truth-weighted mean per-class AMOTA gain over fastpoly on condition ``name``."""
-        ref = base[name]
-        classes = [c for c, v in ref["amota"].items() if np.isfinite(v)]
-        w = np.array([min(1.0, ref["gt"][c] / GT_FULL_WEIGHT) for c in classes])
-        g = np.array([labels["amota"][c] - ref["amota"][c] for c in classes])
-        return float((w * g).sum() / w.sum())
+        return class_gains(labels, base[name])[0]
 
     shipped = {
         r.condition.name: gain(r.condition.name, r.summary("easypoly")["label_metrics"])

@@ -127,9 +127,11 @@ def _new_temporary(target: Path) -> tuple[int, Path]:
     return fd, Path(tmp)
 
 
-def _fsync_dir(folder: Path) -> None:
+def _fsync(path: Path, directory: bool = False) -> None:
+    """fsync a file (or, ``directory``, a folder's entries); where that fails, nothing."""
+    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0)
     try:
-        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        fd = os.open(path, flags)
     except OSError:
         return
     try:
@@ -264,7 +266,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     finally:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
-    _fsync_dir(target.parent)
+    _fsync(target.parent, directory=True)
     return path
 
 
@@ -345,7 +347,7 @@ class OutputSet:
         staged, folders = list(self._staged), {t.parent for t, _ in self._staged}
         with deferred_signals():
             for _, tmp in staged:  # temporaries filled by other writers: flush them too
-                _fsync_file(tmp)
+                _fsync(tmp)
             if self.marker is not None:
                 atomic_write_text(self.marker, self.marker_text)
             for target, _ in staged[1:]:
@@ -357,10 +359,10 @@ class OutputSet:
                 os.replace(tmp, target)
             self._staged.clear()
             for folder in folders:
-                _fsync_dir(folder)
+                _fsync(folder, directory=True)
             if self.marker is not None:
                 self.marker.unlink(missing_ok=True)
-                _fsync_dir(self.marker.parent)
+                _fsync(self.marker.parent, directory=True)
         return [t for t, _ in staged]
 
     def discard(self) -> None:
@@ -374,19 +376,6 @@ class OutputSet:
             except OSError as error:  # pragma: no cover - read-only after the fact
                 if error.errno != errno.ENOENT:
                     raise
-
-
-def _fsync_file(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def _write_pieces(handle, data, desc: str | None, step: int = 16 << 20) -> None:

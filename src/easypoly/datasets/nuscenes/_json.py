@@ -183,6 +183,12 @@ class ScannedFile:
     def records(self) -> int:
         return sum(len(part.score) for part in self.parts)
 
+    @property
+    def repeats_a_key(self) -> bool:
+        """Whether a sample token, or a ``"sample_token"`` key, occurs more than once (the
+        reference path then reports which)."""
+        return len(set(self.tokens)) != len(self.tokens) or self.key_count > self.records
+
     def joined(self) -> ScannedPart:
         """All the records in one part (the part itself when there is one)."""
         if len(self.parts) == 1:

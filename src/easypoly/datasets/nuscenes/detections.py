@@ -361,9 +361,9 @@ def _detections_from_scan(
     """The detections of a file read by the fast path, or None when the reference path must
     read it (to raise the error it finds: every check of :func:`_detections` and of
     :func:`~._json.check_no_lost_records` is made here, without the messages)."""
+    if scanned.repeats_a_key:
+        return None
     tokens = scanned.tokens
-    if len(set(tokens)) != len(tokens) or scanned.key_count > scanned.records:
-        return None  # a repeated sample or key
     index = split.sample_index
     inside = np.fromiter((t in index for t in tokens), bool, len(tokens))
     if not inside.all() and not ignore_other_samples:

@@ -423,9 +423,9 @@ def _submission_from_scan(
     """The submission of a file read by the fast path, or None when the reference path must
     read it (to raise the error it finds: every check of :func:`_submission` and of
     :func:`~._json.check_no_lost_records` is made here, without the messages)."""
+    if scanned.repeats_a_key:
+        return None
     tokens = scanned.tokens
-    if len(set(tokens)) != len(tokens) or scanned.key_count > scanned.records:
-        return None  # a repeated sample or key
     index = split.sample_index
     foreign = [token for token in tokens if token not in index]
     if foreign and not ignore_other_samples:
