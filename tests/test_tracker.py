@@ -139,6 +139,22 @@ def test_hit_count_factor_scales_the_output_score():
     np.testing.assert_allclose(scores, [0.8 * (1 - np.exp(-h / tau)) for h in (1, 2, 3)])
 
 
+def test_output_mean_weight_blends_the_running_average_into_the_output_score():
+    """lifecycle.output_mean_weight w: output score = (1 - w) x score + w x its online mean."""
+    config = load_config(
+        "fastpoly", {"lifecycle.output_mean_weight": 0.25, "lifecycle.score_update": "detection"}
+    )
+    tracker = Tracker(config)
+    car = (0.0, 0.0, 0.0, 0.0, 0.0, "car")
+    dets = [0.8, 0.4, 0.6]
+    scores = [
+        float(tracker.step(0.5 * k, frame([car], score=s)).boxes.score[0])
+        for k, s in enumerate(dets)
+    ]
+    means = np.cumsum(dets) / np.arange(1, 4)
+    np.testing.assert_allclose(scores, 0.75 * np.array(dets) + 0.25 * means)
+
+
 def test_coasting_tracks_drop_acceleration_and_turn():
     """With motion.coast, a turning, accelerating car missed in the last frame is predicted at
     constant velocity (its CTRA acceleration and yaw rate zeroed); without, it keeps both."""

@@ -21,10 +21,13 @@ class OutputStage:
     Attributes:
         groups: the filter groups (centre, heading and velocity from the states).
         hits_tau: > 0: the output score is the track score times ``1 - exp(-hits / hits_tau)``.
+        mean_weight: in [0, 1], the weight of the track's online average score in the output
+            score, ``(1 - w) score + w mean_score``, before the ``hits_tau`` factor.
     """
 
     groups: MotionGroups
     hits_tau: float
+    mean_weight: float = 0.0
 
     def __call__(self, table: TrackTable, show: np.ndarray) -> TrackBoxes:
         """The tracks ``show`` (N,) bool; ``matched`` where the track was matched this frame
@@ -34,6 +37,8 @@ class OutputStage:
         cuts = np.searchsorted(index, table.bounds).tolist()
         center, yaw, velocity = self.groups.readout(rows, cuts)
         score = rows.score
+        if self.mean_weight > 0.0:
+            score = score + self.mean_weight * (rows.mean_score - score)
         if self.hits_tau > 0.0:
             score = score * -np.expm1(-rows.hits / self.hits_tau)
         boxes = Boxes(center, rows.wlh, yaw, velocity, score, rows.label)
