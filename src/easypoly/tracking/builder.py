@@ -50,9 +50,7 @@ def build_stages(config: TrackerConfig) -> Stages:
         associate=association,
         update=UpdateStage(groups, window_of_class, mean_of_class),
         lifecycle=_lifecycle(config, groups, window_of_class, window),
-        output=OutputStage(
-            groups, config.lifecycle.hits_tau, config.lifecycle.output_mean_weight
-        ),
+        output=OutputStage(groups, config.lifecycle.hits_tau, config.lifecycle.output_mean_weight),
         state_dim=groups.state_dim,
         window=window,
         n_groups=len(groups.groups),
