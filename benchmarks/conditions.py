@@ -27,7 +27,8 @@ from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
-from easypoly.eval.nuscenes.fast_data import Prepared, prepare
+from easypoly.eval.nuscenes.fast_boxes import Prepared
+from easypoly.eval.nuscenes.fast_data import prepare
 from easypoly.pipeline.executors import run_scenes
 from easypoly.pipeline.scene import assign_global_ids
 

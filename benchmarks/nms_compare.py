@@ -33,7 +33,7 @@ from pathlib import Path
 
 from conditions import Runner, conditions, print_comparison
 
-from easypoly.config.schema import CENTERPOINT_CIRCLE_RADIUS
+from easypoly.config.stages import CENTERPOINT_CIRCLE_RADIUS
 from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
 

@@ -12,21 +12,18 @@ from shared_data import KITTI, needs_kitti
 from easypoly.cli import main
 from easypoly.datasets.kitti import camera_to_ground, read_seqmap
 from easypoly.datasets.kitti.files import KittiObjects
-from easypoly.datasets.kitti.nuscenes_export import (
-    CAMERA_HALF_FOV,
-    HARD,
+from easypoly.datasets.kitti.nuscenes_export import export_benchmark
+from easypoly.datasets.kitti.nuscenes_layout import scene_chunks, scene_layout
+from easypoly.datasets.kitti.nuscenes_levels import CAMERA_HALF_FOV, HARD, perturb_detections
+from easypoly.datasets.kitti.nuscenes_truth import (
     LIDAR_ELEVATION,
     LIDAR_HORIZONTAL_RES,
     LIDAR_VERTICAL_RES,
     OCCLUSION_FACTOR,
     TRUNCATION_FACTOR,
-    export_benchmark,
     key_frame_velocity,
     labels_to_truth,
     lidar_points,
-    perturb_detections,
-    scene_chunks,
-    scene_layout,
 )
 from easypoly.datasets.nuscenes.submission import DEFAULT_META
 from easypoly.errors import InputError

@@ -84,10 +84,10 @@ def _scanned(path) -> bool:
 
 
 def _parse(text: str) -> tuple[float, int]:
-    from easypoly.datasets.nuscenes import _scan
+    from easypoly.datasets.nuscenes import _scan_number
 
     buf = np.frombuffer(text.encode() + b",", dtype=np.uint8)
-    value, end, status = _scan.parse_number(buf, 0)
+    value, end, status = _scan_number.parse_number(buf, 0)
     assert status < 0 or end == len(text), text
     return value, status
 
@@ -138,10 +138,10 @@ def test_random_numbers_are_converted_as_float_does():
 
 @pytest.mark.parametrize("text", ["01", "1.", ".5", "-", "1e", "1e+", "+1", "0x1", "--1"])
 def test_malformed_numbers_are_refused(text):
-    from easypoly.datasets.nuscenes import _scan
+    from easypoly.datasets.nuscenes import _scan_number
 
     buf = np.frombuffer(text.encode() + b"]", dtype=np.uint8)
-    _, end, status = _scan.parse_number(buf, 0)
+    _, end, status = _scan_number.parse_number(buf, 0)
     assert status == -1 or end != len(text)  # "01" stops after the 0: the reader refuses the 1
 
 

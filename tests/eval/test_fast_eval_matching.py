@@ -21,7 +21,7 @@ pytest.importorskip("motmetrics")
 
 from easypoly import _numba  # noqa: E402
 from easypoly.eval.nuscenes.fast import THRESHOLD_METRICS, class_metric_data  # noqa: E402
-from easypoly.eval.nuscenes.fast_data import BoxTable  # noqa: E402
+from easypoly.eval.nuscenes.fast_boxes import BoxTable  # noqa: E402
 
 ORIGIN = np.array([1234.5, -987.25])
 

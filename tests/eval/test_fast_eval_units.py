@@ -16,13 +16,8 @@ from hypothesis.extra.numpy import arrays
 from easypoly.errors import InputError
 from easypoly.eval.nuscenes import fast_kernel as kern
 from easypoly.eval.nuscenes.fast import evaluate_fast, recall_thresholds
-from easypoly.eval.nuscenes.fast_data import (
-    BoxTable,
-    Frames,
-    in_bike_racks,
-    interpolate,
-    track_mean_scores,
-)
+from easypoly.eval.nuscenes.fast_boxes import BoxTable, Frames
+from easypoly.eval.nuscenes.fast_data import in_bike_racks, interpolate, track_mean_scores
 from easypoly.eval.nuscenes.fast_match import devkit_distances, min_cost_assignment
 from easypoly.sim.perturb import PERFECT, perturbed_submission
 

@@ -44,7 +44,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from easypoly.config.schema import DEFAULT_KEY, PerClass, TrackerConfig
+from easypoly.config.fields import DEFAULT_KEY, PerClass
+from easypoly.config.schema import TrackerConfig
 from easypoly.errors import InputError
 from easypoly.io_utils import atomic_write_text
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
-from easypoly.eval.nuscenes.fast_data import BoxTable, Prepared
+from easypoly.eval.nuscenes.fast_boxes import BoxTable, Prepared
 
 __all__ = [
     "PairedBootstrap",

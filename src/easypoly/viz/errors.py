@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from easypoly.eval.nuscenes.fast_data import BoxTable, Frames
+    from easypoly.eval.nuscenes.fast_boxes import BoxTable, Frames
 
 MISS, MATCH, SWITCH = 0, 1, 2
 

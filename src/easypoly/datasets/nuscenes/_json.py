@@ -140,7 +140,7 @@ def _first_repeated_key(raw: bytes) -> tuple[str, list] | None:
 
 # ----------------------------------------------------------------------------- fast path
 
-#: keys of a box record, in the order of the scanner's key table (see ``_scan.scan_results``)
+#: keys of a box record, in the order of the scanner's key table (``_scan_records.scan_results``)
 _RECORD_KEYS = ("sample_token", "translation", "size", "rotation", "velocity")
 #: bytes of ``results`` read per scanner call (the progress bar moves between calls)
 _SCAN_STEP = 16 << 20
@@ -313,7 +313,7 @@ def scan_file(
 
 class _Part:
     """One scanner's run over part of the ``results`` object, with its own outputs and state
-    (:func:`_scan.scan_results`); it grows its arrays as they fill."""
+    (:func:`._scan_records.scan_results`); it grows its arrays as they fill."""
 
     def __init__(self, buf, state, tables, with_ids: bool, capacity: int) -> None:
         self.buf, self.state, self.tables, self.with_ids = buf, state, tables, with_ids
@@ -336,9 +336,11 @@ class _Part:
     def run(self, stop: int) -> int:
         """Scan on until a sample ends at or past byte ``stop`` (``PAUSE``), the object ends
         (``DONE``) or the scanner gives up (``BAIL``); returns that status."""
+        from easypoly.datasets.nuscenes._scan_records import scan_results
+
         scan = _scan()
         while True:
-            status = scan.scan_results(
+            status = scan_results(
                 self.buf, self.state, stop, *self.tables, int(self.with_ids), *self.vectors,
                 self.score, self.code, self.id_span, self.sample_key, self.sample_count,
                 self.slow, self.stack,
@@ -420,7 +422,7 @@ def _split_point(raw: bytes, start: int) -> int | None:
 
 
 def _scan_results(buf, raw, state, tables, with_ids, desc):
-    """Run ``_scan.scan_results`` over the ``results`` object from ``state`` (with a second
+    """Run ``_scan_records.scan_results`` over the ``results`` object from ``state`` (with a second
     thread from the middle of a large one): its columns, or a string saying why not.
     ``state`` ends after the object."""
     import threading

@@ -170,7 +170,7 @@ def _submission_json(
     after the other: ``meta`` and, for each sample token (all of them, in order), its rows
     ``offsets[s]:offsets[s + 1]`` of ``tracks`` as records. orjson formats the numbers column
     by column; with numba, a kernel copies the row texts into the records
-    (``_scan.assemble_submission``) a few thousand samples at a time, else the records are
+    (``_assemble.assemble_submission``) a few thousand samples at a time, else the records are
     assembled from the row texts in Python and joined once. Both give the same bytes."""
     from easypoly import _numba
 
@@ -190,7 +190,7 @@ def _submission_pieces(
     :data:`_PIECE_RECORDS` records at a time, each assembled in one reused buffer (fresh memory is
     slow to touch: a 300 MB buffer costs about a second on the build machine), then the tail.
     Each piece is valid until the next one is asked for."""
-    from easypoly.datasets.nuscenes import _scan
+    from easypoly.datasets.nuscenes._assemble import assemble_submission
 
     yield np.frombuffer(
         b'{"meta":' + orjson.dumps(meta, option=orjson.OPT_SERIALIZE_NUMPY) + b',"results":{',
@@ -218,7 +218,7 @@ def _submission_pieces(
         size += (e - a) * per_record + sum(map(len, texts))
         if len(buffer) < size:
             buffer = np.empty(max(size, 2 * len(buffer)), dtype=np.uint8)
-        n = _scan.assemble_submission(
+        n = assemble_submission(
             buffer, keys, key_offsets, counts, first, last, pieces, piece_offsets, *texts,
             names, name_offsets, label[a:e],
         )  # fmt: skip

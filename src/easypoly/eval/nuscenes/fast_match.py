@@ -26,7 +26,7 @@ import numpy as np
 
 from easypoly import _numba
 from easypoly.eval.nuscenes import fast_kernel as kern
-from easypoly.eval.nuscenes.fast_data import BoxTable
+from easypoly.eval.nuscenes.fast_boxes import BoxTable
 from easypoly.eval.nuscenes.fast_kernel import GATE, MATCH, MISS, SWITCH
 
 __all__ = [

@@ -1,0 +1,107 @@
+"""Config section of the whole-scene post-processing (``offline``, :mod:`easypoly.offline`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal
+
+from easypoly.config.fields import (
+    PositiveFloat,
+    PositiveFloatPerClass,
+    PositiveInt,
+    Threshold,
+    UnitFloat,
+    _Section,
+)
+
+if TYPE_CHECKING:
+    from easypoly.offline import OfflineParams
+
+
+class OfflineSmoothingConfig(_Section):
+    """RTS smoothing of each track (constant velocity on x, y, z and the unwrapped heading;
+    w, l, h become the median over the track's matched boxes)."""
+
+    enabled: bool = True
+    #: sqrt of the white-acceleration spectral density on x, y (m s^-1.5: the velocity's
+    #: standard deviation grows by this over 1 s)
+    accel_noise: PositiveFloatPerClass = 2.0
+    #: standard deviation (m) of the tracker's matched x, y taken as measurements
+    position_std: PositiveFloatPerClass = 0.3
+    #: the same for the heading (rad s^-1.5; rad)
+    yaw_accel_noise: PositiveFloatPerClass = 0.5
+    yaw_std: PositiveFloatPerClass = 0.15
+    #: the same for z (m s^-1.5; m)
+    z_accel_noise: PositiveFloat = 0.1
+    z_std: PositiveFloat = 0.2
+
+
+class OfflineGapsConfig(_Section):
+    """Boxes for the frames a track is absent from between two of its boxes."""
+
+    enabled: bool = True
+    #: longest gap filled (frames). 8: chosen on the train conditions (benchmarks/robust_check.py,
+    #: offline objective +9.40 at 3, +10.53 at 5, +11.42 at 8, +11.51 at 12)
+    max_gap: PositiveInt = 8
+    #: a filled box scores this x the lower score of the two boxes around its gap
+    score_scale: UnitFloat = 0.5
+
+
+class OfflinePruneConfig(_Section):
+    """Removal of tracks with fewer than ``min_length`` matched boxes *and* a mean matched-box
+    score below ``min_score``."""
+
+    enabled: bool = True
+    min_length: PositiveInt = 2
+    min_score: Threshold = 0.1
+    #: also drop each track's predicted boxes after its last matched box
+    trim_tail: bool = True
+
+
+class OfflineRescoreConfig(_Section):
+    """One score for every box of a track: ``output`` (default), the mean score of every box
+    the tracker output for it, predicted ones included, before pruning and trimming: the
+    evaluations' ranking of the tracks, which the decayed scores of predicted boxes make a
+    good one, survives the cuts; or from its matched boxes' scores: ``mean``, ``max``,
+    ``length`` (mean x (1 - exp(-n / length_scale)), n matched boxes); or ``none``: keep the
+    per-frame scores (see the README)."""
+
+    mode: Literal["none", "output", "mean", "max", "length"] = "output"
+    #: frames (``length`` mode)
+    length_scale: PositiveFloat = 20.0
+
+
+class OfflineConfig(_Section):
+    """Post-processing of each whole scene after tracking (easypoly.offline), for offline use
+    such as auto-labelling; off by default (the tracker is online)."""
+
+    enabled: bool = False
+    smoothing: OfflineSmoothingConfig = OfflineSmoothingConfig()
+    gaps: OfflineGapsConfig = OfflineGapsConfig()
+    prune: OfflinePruneConfig = OfflinePruneConfig()
+    rescore: OfflineRescoreConfig = OfflineRescoreConfig()
+
+    def params(self, classes: tuple[str, ...]) -> OfflineParams:
+        """The :class:`easypoly.offline.OfflineParams` for ``classes`` (whatever ``enabled``)."""
+        from easypoly.offline import OfflineParams, SmoothingParams
+
+        s = self.smoothing
+        smoothing = None
+        if s.enabled:
+            smoothing = SmoothingParams(
+                accel_noise=s.accel_noise.resolve(classes),
+                position_std=s.position_std.resolve(classes),
+                yaw_accel_noise=s.yaw_accel_noise.resolve(classes),
+                yaw_std=s.yaw_std.resolve(classes),
+                z_accel_noise=s.z_accel_noise,
+                z_std=s.z_std,
+            )
+        return OfflineParams(
+            smoothing=smoothing,
+            max_gap=self.gaps.max_gap if self.gaps.enabled else 0,
+            gap_score_scale=self.gaps.score_scale,
+            prune_min_length=self.prune.min_length if self.prune.enabled else 0,
+            prune_min_score=self.prune.min_score,
+            trim_tail=self.prune.enabled and self.prune.trim_tail,
+            rescore=self.rescore.mode,
+            rescore_length_scale=self.rescore.length_scale,
+        )

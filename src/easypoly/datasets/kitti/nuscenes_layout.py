@@ -1,0 +1,80 @@
+"""Scenes and key frames cut from KITTI sequences for the nuScenes-format export."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from easypoly.errors import InputError
+
+KITTI_HZ = 10
+
+
+@dataclass(frozen=True)
+class SceneLayout:
+    """The KITTI frames behind the key frames of S scenes.
+
+    ``names`` (S,) ``kitti-<sequence>-<chunk>``; ``sequence`` (S,) KITTI sequence names;
+    ``first_frame`` (S,) KITTI frame of key frame 0; ``samples`` (S,) key frames per scene;
+    ``step`` KITTI frames between key frames (5 at 2 Hz, 1 at 10 Hz).
+    """
+
+    names: tuple[str, ...]
+    sequence: tuple[str, ...]
+    first_frame: np.ndarray
+    samples: np.ndarray
+    step: int
+
+    @property
+    def key_dt(self) -> float:
+        """Seconds between key frames."""
+        return self.step / KITTI_HZ
+
+    @property
+    def max_samples(self) -> int:
+        """T: key frames of the longest scene (the dense arrays' time axis)."""
+        return int(self.samples.max())
+
+    def frames(self, scene: int) -> np.ndarray:
+        """(samples[scene],) KITTI frames of the key frames of ``scene``."""
+        return self.first_frame[scene] + self.step * np.arange(self.samples[scene])
+
+
+def scene_chunks(n_keys: int, scene_samples: int) -> list[tuple[int, int]]:
+    """(first key frame, key frames) of the scenes cut from a sequence of ``n_keys`` key frames.
+
+    Consecutive chunks of ``scene_samples``; a last chunk shorter than ``scene_samples / 4``
+    joins the previous scene (so scenes hold fewer than ``1.25 * scene_samples`` key frames).
+    """
+    starts = list(range(0, n_keys, scene_samples))
+    if len(starts) > 1 and n_keys - starts[-1] < scene_samples / 4:
+        starts.pop()
+    return [(a, b - a) for a, b in zip(starts, [*starts[1:], n_keys], strict=True)]
+
+
+def scene_layout(
+    seqmap: list[tuple[str, int]], rate: int = 2, scene_samples: int = 40
+) -> SceneLayout:
+    """The scenes of the sequences of ``seqmap`` [(sequence, frames)] at ``rate`` key frames/s."""
+    if rate < 1 or KITTI_HZ % rate:
+        raise InputError(f"rate must divide {KITTI_HZ} (1, 2, 5 or 10 Hz), got {rate}")
+    if scene_samples < 2:
+        raise InputError(f"scene_samples must be at least 2, got {scene_samples}")
+    step = KITTI_HZ // rate
+    names, sequence, first, samples = [], [], [], []
+    for seq, n_frames in seqmap:
+        if n_frames < 1:
+            raise InputError(f"seqmap: sequence {seq} has {n_frames} frames")
+        for chunk, (start, count) in enumerate(scene_chunks(-(-n_frames // step), scene_samples)):
+            names.append(f"kitti-{seq}-{chunk:02d}")
+            sequence.append(seq)
+            first.append(start * step)
+            samples.append(count)
+    return SceneLayout(
+        names=tuple(names),
+        sequence=tuple(sequence),
+        first_frame=np.array(first, dtype=np.int64),
+        samples=np.array(samples, dtype=np.int64),
+        step=step,
+    )
