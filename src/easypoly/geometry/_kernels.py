@@ -241,27 +241,64 @@ def values_into(code, a, b, ia, ib, n, out, work) -> None:
 
 
 @njit(boundscheck=False)
-def nms_kernel(a, label, order, code_of, thr_of, dist_of, max_dist2, alive) -> None:
-    """Greedy class-wise NMS: clear ``alive[v]`` for every box suppressed by a kept box.
+def nms_kernel(center, size, yaw, cos, sin, label, score, code_of, thr_of, dist_of, scale_of,
+               max_dist2, alive) -> None:  # fmt: skip
+    """Greedy class-wise (Scale-)NMS of N boxes: clear ``alive[v]`` for every box suppressed.
 
-    ``a``: packed boxes; ``order``: box indices grouped by class, by descending score within a
-    class. ``code_of``/``thr_of``/``dist_of``: per class id the metric code (-1: no NMS),
-    threshold and whether the metric is a distance (conflict when value < thr; else when
-    value > thr). Pairs farther apart than sqrt(max_dist2) are never compared.
+    ``center``, ``size`` (N, 3), ``yaw``, ``cos``, ``sin`` (its cosine and sine), ``label``
+    (int class ids), ``score`` (N,) each: the boxes. ``code_of``/``thr_of``/``dist_of``/
+    ``scale_of``: per class id the metric code (-1: no NMS), threshold, whether the metric is
+    a distance (conflict when value < thr; else when value > thr) and the size factor. The
+    boxes of classes with NMS are visited by class, by descending score within a class (ties:
+    lower index first; the order of ``np.lexsort((-score, label))``); a box still alive
+    suppresses the later ones of its class that conflict with it. Pairs farther apart than
+    sqrt(max_dist2) are never compared.
     """
-    n = order.shape[0]
+    n = label.shape[0]
+    active = np.empty(n, dtype=np.int64)  # boxes of classes with NMS, ascending
+    m = 0
+    for i in range(n):
+        if code_of[label[i]] >= 0:
+            active[m] = i
+            m += 1
+    if m < 2:
+        return
+    active = active[:m]
+    neg = np.empty(m)
+    for p in range(m):
+        neg[p] = -score[active[p]]
+    by_score = np.argsort(neg, kind="mergesort")  # stable
+    start = np.zeros(code_of.shape[0] + 1, dtype=np.int64)  # counting sort by class (stable)
+    for p in range(m):
+        start[label[active[p]] + 1] += 1
+    for c in range(code_of.shape[0]):
+        start[c + 1] += start[c]
+    order = np.empty(m, dtype=np.int64)
+    for p in range(m):
+        u = active[by_score[p]]
+        order[start[label[u]]] = u
+        start[label[u]] += 1
+    a = np.empty((n, 9))  # packed (see pack), sizes scaled
+    for p in range(m):
+        u = active[p]
+        f = scale_of[label[u]]
+        for d in range(3):
+            a[u, d] = center[u, d]
+            a[u, 3 + d] = size[u, d] * f
+        a[u, 6] = yaw[u]
+        a[u, 7] = cos[u]
+        a[u, 8] = sin[u]
     work = np.empty((WORK_ROWS, 2))
-    ia = np.empty(n, dtype=np.int64)
-    ib = np.empty(n, dtype=np.int64)
-    values = np.empty(n)
-    for r in range(n):
+    ia = np.empty(m, dtype=np.int64)
+    ib = np.empty(m, dtype=np.int64)
+    values = np.empty(m)
+    for r in range(m):
         u = order[r]
-        cls = label[u]
-        code = code_of[cls]
-        if not alive[u] or code < 0:
+        if not alive[u]:
             continue
+        cls = label[u]
         count = 0
-        for t in range(r + 1, n):
+        for t in range(r + 1, m):
             v = order[t]
             if label[v] != cls:
                 break
@@ -275,7 +312,7 @@ def nms_kernel(a, label, order, code_of, thr_of, dist_of, max_dist2, alive) -> N
                 count += 1
         if count == 0:
             continue
-        values_into(code, a, a, ia, ib, count, values, work)
+        values_into(code_of[cls], a, a, ia, ib, count, values, work)
         thr = thr_of[cls]
         for q in range(count):
             if (values[q] < thr) if dist_of[cls] else (values[q] > thr):
@@ -283,16 +320,33 @@ def nms_kernel(a, label, order, code_of, thr_of, dist_of, max_dist2, alive) -> N
 
 
 @njit(boundscheck=False)
-def gate_kernel(a, b, key_a, kb, order, max_dist):
+def gate_kernel(a, b, label_a, label_b, with_labels, max_dist):
     """(ia, ib) int64 pairs of the sweep with BEV centre distance <= max_dist.
 
-    ``kb`` is b's sweep keys sorted (stably), ``order`` the sort; box i of a meets the b boxes
-    whose keys lie in [key_a[i] - max_dist, key_a[i] + max_dist] (found by binary search, as
+    ``a`` (M, 7), ``b`` (N, 7) boxes (M, N > 0); ``label_a`` (M,), ``label_b`` (N,) float
+    class ids, read when ``with_labels``. The sweep keys are x, with labels shifted by class
+    as in ``gating._sweep_keys``; b's keys are sorted stably, and box i of a meets the b boxes whose
+    keys lie in [key_a[i] - max_dist, key_a[i] + max_dist] (found by binary search, as
     ``np.searchsorted`` left/right), in the same order as the numpy path of
     ``gating.candidate_pairs``.
     """
     m = a.shape[0]
-    n = kb.shape[0]
+    n = b.shape[0]
+    key_a = np.empty(m)
+    key_b = np.empty(n)
+    for i in range(m):
+        key_a[i] = a[i, 0]
+    for j in range(n):
+        key_b[j] = b[j, 0]
+    if with_labels:
+        x_min = min(key_a.min(), key_b.min())
+        stride = max(key_a.max(), key_b.max()) - x_min + 2.0 * max_dist + 1.0
+        for i in range(m):
+            key_a[i] = (key_a[i] - x_min) + label_a[i] * stride
+        for j in range(n):
+            key_b[j] = (key_b[j] - x_min) + label_b[j] * stride
+    order = np.argsort(key_b, kind="mergesort")  # stable
+    kb = key_b[order]
     lo = np.empty(m, dtype=np.int64)
     hi = np.empty(m, dtype=np.int64)
     total = 0

@@ -92,20 +92,17 @@ def candidate_pairs(
     else:
         if backend is None:
             backend = "numba" if _numba.enabled() else "numpy"
-        key_a, key_b = _sweep_keys(a, b, labels_a, labels_b, float(max_dist))
-        order = np.argsort(key_b, kind="stable")
-        kb = np.ascontiguousarray(key_b[order])
         if backend == "numba":
-            ia, ib = _kernels.gate_kernel(
-                np.ascontiguousarray(a),
-                np.ascontiguousarray(b),
-                np.ascontiguousarray(key_a),
-                kb,
-                order,
-                float(max_dist),
-            )
+            with_labels = labels_a is not None
+            la = np.asarray(labels_a if with_labels else (), dtype=np.float64)
+            lb = np.asarray(labels_b if with_labels else (), dtype=np.float64)
+            a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+            ia, ib = _kernels.gate_kernel(a, b, la, lb, with_labels, float(max_dist))
             keep = None
         else:
+            key_a, key_b = _sweep_keys(a, b, labels_a, labels_b, float(max_dist))
+            order = np.argsort(key_b, kind="stable")
+            kb = key_b[order]
             ia, ib, keep = _sweep_numpy(a, b, key_a, kb, order, float(max_dist))
         if valid is not None:
             in_valid = np.asarray(valid, dtype=bool)[ia, ib]

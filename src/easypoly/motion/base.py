@@ -262,7 +262,9 @@ class MotionModel:
         var = self.fixed_variances("p0")
         if var is None:
             var = self._init_std(self.vel_std if known else self.init_vel_std_unknown) ** 2
-        return x, np.broadcast_to(np.diag(var), (box7.shape[0], S, S)).copy()
+        P = np.zeros((box7.shape[0], S, S))
+        P.reshape(-1, S * S)[:, :: S + 1] = var  # the diagonals
+        return x, P
 
     def box_size(self, x: np.ndarray) -> np.ndarray:
         """(N, 4) the box's z, w, l, h from states (models with ``filters_box`` only)."""

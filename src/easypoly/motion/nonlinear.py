@@ -236,9 +236,9 @@ class Bicycle(_ExtendedModel):
 
     def _box_state(self, box7, vel):
         x = super()._box_state(box7, vel)
-        x[:, :2] += self.cog_offset(box7[:, 4])[:, None] * np.stack(
-            [np.cos(box7[:, 6]), np.sin(box7[:, 6])], axis=-1
-        )
+        d = self.cog_offset(box7[:, 4])
+        x[:, 0] += d * np.cos(box7[:, 6])
+        x[:, 1] += d * np.sin(box7[:, 6])
         return x
 
     def rear_distance(self, length: np.ndarray) -> np.ndarray:
@@ -261,7 +261,10 @@ class Bicycle(_ExtendedModel):
         if self.cog_per_length == 0.0:
             return x[:, :2]
         d = self.cog_offset(length)
-        return x[:, :2] - d[:, None] * np.stack([np.cos(x[:, 4]), np.sin(x[:, 4])], axis=-1)
+        out = np.empty((x.shape[0], 2))
+        out[:, 0] = x[:, 0] - d * np.cos(x[:, 4])
+        out[:, 1] = x[:, 1] - d * np.sin(x[:, 4])
+        return out
 
     def h_and_H(self, x, length=None):
         z, H = super().h_and_H(x, length)

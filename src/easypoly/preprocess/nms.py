@@ -115,6 +115,8 @@ class NMS:
             raise ValueError(f"backend must be 'numba', 'numpy' or None, got {backend!r}")
         if backend == "numba" and not self._kernel_ok:
             raise ValueError("backend 'numba' needs metrics with a kernel (Metric.code >= 0)")
+        if backend == "numba":
+            return self._keep_kernel(boxes)
         label = boxes.label
         sub = np.flatnonzero(self._active[label])
         alive = np.ones(len(boxes), dtype=bool)
@@ -123,22 +125,30 @@ class NMS:
         lab = label[sub]
         b7 = boxes.box7()[sub]
         b7[:, 3:6] *= self._scale[lab][:, None]
-        score = boxes.score[sub]
-        if backend == "numba":
-            alive_sub = self._alive_kernel(b7, lab, score)
-        else:
-            alive_sub = self._alive_numpy(b7, lab, score)
-        alive[sub] = alive_sub
+        alive[sub] = self._alive_numpy(b7, lab, boxes.score[sub])
         return np.flatnonzero(alive)
 
-    def _alive_kernel(self, b7: np.ndarray, lab: np.ndarray, score: np.ndarray) -> np.ndarray:
-        order = np.lexsort((-score, lab))  # by class, then descending score (stable)
-        alive = np.ones(lab.size, dtype=bool)
+    def _keep_kernel(self, boxes: Boxes) -> np.ndarray:
+        """:meth:`keep` by the fused kernel (order, packing and suppression in one call)."""
+        yaw = boxes.yaw
+        alive = np.ones(yaw.shape[0], dtype=bool)
         gate = np.inf if self.max_dist is None else self.max_dist * self.max_dist
         _kernels.nms_kernel(
-            _kernels.pack(b7), lab, order, self._code_of, self._thr, self._dist_of, gate, alive
+            np.ascontiguousarray(boxes.center),
+            np.ascontiguousarray(boxes.size),
+            yaw,
+            np.cos(yaw),
+            np.sin(yaw),
+            boxes.label,
+            boxes.score,
+            self._code_of,
+            self._thr,
+            self._dist_of,
+            self._scale,
+            gate,
+            alive,
         )
-        return alive
+        return np.flatnonzero(alive)
 
     def _alive_numpy(self, b7: np.ndarray, lab: np.ndarray, score: np.ndarray) -> np.ndarray:
         alive = np.ones(lab.size, dtype=bool)
