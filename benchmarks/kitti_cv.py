@@ -45,6 +45,14 @@ and cyclist on one core)::
 
 The bundled ``kitti`` preset is the merged result written by hand as ``base: ab3dmot`` plus the
 adopted differences (it tracks identically; ``--write-preset`` writes the resolved form).
+
+**One pre-registered change** (``--check``), after the CV, without search: dotted config
+overrides over each class's adopted state, taken by a class when its gain on all ten train
+sequences minus the gain's jackknife SE is positive (exact means)::
+
+    python benchmarks/kitti_cv.py --check '{"lifecycle.hits_tau": 1.3}'
+
+The ``kitti`` preset takes it for car and pedestrian (``benchmarks/results/kitti_cv/check_*.json``).
 """
 
 from __future__ import annotations
@@ -207,11 +215,19 @@ class Runner:
         self.track_seconds = 0.0
         self.evals = 0
 
-    def results(self, state: dict) -> dict:
-        """{sequence: rows as written} of ``state`` (tracked once)."""
-        key = _key(state)
+    def results(self, state: dict, overrides: dict | None = None) -> dict:
+        """{sequence: rows as written} of ``state`` (tracked once), with dotted config
+        ``overrides`` (e.g. ``{"lifecycle.hits_tau": 1.3}``) on top."""
+        key = _key(state) + json.dumps(overrides or {}, sort_keys=True)
         if key not in self.cache:
-            config = config_from_dict(config_data({self.cls: state}))
+            data = config_data({self.cls: state})
+            for dotted, value in (overrides or {}).items():
+                *path, last = dotted.split(".")
+                node = data
+                for part in path:
+                    node = node[part]
+                node[last] = value
+            config = config_from_dict(data)
             start = time.perf_counter()
             res, _ = track_split(config, self.inputs, None, box2d=state["box2d"])
             self.track_seconds += time.perf_counter() - start
@@ -318,6 +334,30 @@ def cross_validate(runner: Runner, log=print, done: dict | None = None) -> dict:
     return out
 
 
+def check_change(runner: Runner, state: dict, overrides: dict) -> dict:
+    """One pre-registered change (dotted config ``overrides``) over ``state``, no search: its
+    gain on all train sequences and the gain's jackknife SE (exact means and with the
+    protocol's rounding), and whether the rule takes it (exact gain - SE > 0)."""
+    seqs = [s for s, _ in runner.seqmap]
+    base, cand = runner.results(state), runner.results(state, overrides)
+    out: dict = {"class": runner.cls, "state": state, "overrides": overrides}
+    for name, exact in (("exact", True), ("protocol", False)):
+
+        def gain(subset: list[str], exact: bool = exact) -> float:
+            new, old = runner.figures(cand, subset, exact), runner.figures(base, subset, exact)
+            return 100.0 * (new["sAMOTA"] - old["sAMOTA"])
+
+        loo = np.array([gain([s for s in seqs if s != left]) for left in seqs])
+        n = len(loo)
+        out[name] = {
+            "gain": gain(seqs),
+            "jackknife_se": float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum())),
+            "with_change": _short(runner.figures(cand, seqs, exact)),
+        }
+    out["adopted"] = bool(out["exact"]["gain"] - out["exact"]["jackknife_se"] > 0)
+    return out
+
+
 def _short(fig: dict) -> dict:
     """sAMOTA, MOTA in percent; IDS, FP, FN."""
     return {
@@ -340,6 +380,12 @@ def main() -> int:
         help="re-evaluate the winners recorded in <out-dir>/<class>.json (no search)",
     )
     parser.add_argument("--write-preset", default=None, help="write the merged preset here")
+    parser.add_argument(
+        "--check",
+        default=None,
+        help="JSON dotted config overrides: one pre-registered change over each class's "
+        "adopted state, no search (writes <out-dir>/check_<class>.json)",
+    )
     args = parser.parse_args()
     if "val" in Path(args.seqmap).name:
         raise SystemExit("cross-validation on val is not allowed: use the train split")
@@ -348,6 +394,8 @@ def main() -> int:
     classes = [c for c in args.classes.split(",") if c]
     if args.merge:
         return merge(out_dir, classes, args.write_preset)
+    if args.check:
+        return check(Path(args.data), args.seqmap, out_dir, classes, json.loads(args.check))
     for cls in classes:
         start = time.perf_counter()
         print(f"{cls}:", flush=True)
@@ -372,12 +420,31 @@ def main() -> int:
     return 0
 
 
+def _adopted_state(out_dir: Path, cls: str) -> dict:
+    state = json.loads((out_dir / f"{cls}.json").read_text())["adopted_state"]
+    for k in ("gate", "stage2"):
+        state[k] = tuple(state[k]) if state[k] is not None else None
+    return state
+
+
+def check(data: Path, seqmap: str, out_dir: Path, classes: list[str], overrides: dict) -> int:
+    """:func:`check_change` of ``overrides`` for each class, printed and written."""
+    for cls in classes:
+        res = check_change(Runner(data, seqmap, cls), _adopted_state(out_dir, cls), overrides)
+        (out_dir / f"check_{cls}.json").write_text(json.dumps(res, indent=2))
+        ex, pr = res["exact"], res["protocol"]
+        print(
+            f"{cls}: gain {ex['gain']:+.2f} (jackknife SE {ex['jackknife_se']:.2f}; with the "
+            f"rounding {pr['gain']:+.2f}, SE {pr['jackknife_se']:.2f}) -> sAMOTA "
+            f"{ex['with_change']['sAMOTA']:.2f}; adopted {res['adopted']}",
+            flush=True,
+        )
+    return 0
+
+
 def merge(out_dir: Path, classes: list[str], write_preset: str | None) -> int:
     """The preset from the per-class adopted states (``<out_dir>/<class>.json``)."""
-    states = {c: json.loads((out_dir / f"{c}.json").read_text())["adopted_state"] for c in classes}
-    for s in states.values():
-        for k in ("gate", "stage2"):
-            s[k] = tuple(s[k]) if s[k] is not None else None
+    states = {c: _adopted_state(out_dir, c) for c in classes}
     config = config_from_dict(config_data(states))
     text = config_to_yaml(config)
     summary = {"states": states, "config": config.to_dict()}

@@ -139,6 +139,19 @@ def test_hit_count_factor_scales_the_output_score():
     np.testing.assert_allclose(scores, [0.8 * (1 - np.exp(-h / tau)) for h in (1, 2, 3)])
 
 
+def test_hit_count_factor_per_class():
+    """A per-class lifecycle.hits_tau scales the output score of its class only."""
+    config = load_config(
+        "fastpoly",
+        {"lifecycle.hits_tau": {"default": 0.0, "car": 1.0}, "lifecycle.score_update": "detection"},
+    )
+    tracker = Tracker(config)
+    boxes = tracker.step(0.0, frame([(0, 0, 0, 0, 0, "car"), (20, 0, 0, 0, 0, "pedestrian")]))
+    by_label = dict(zip(boxes.boxes.label.tolist(), boxes.boxes.score.tolist(), strict=True))
+    car, ped = CLASS_ID["car"], CLASS_ID["pedestrian"]
+    np.testing.assert_allclose([by_label[car], by_label[ped]], [0.9 * (1 - np.exp(-1.0)), 0.9])
+
+
 def test_output_mean_weight_blends_the_running_average_into_the_output_score():
     """lifecycle.output_mean_weight w: output score = (1 - w) x score + w x its online mean."""
     config = load_config(

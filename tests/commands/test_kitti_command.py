@@ -58,6 +58,7 @@ def test_track_then_eval(tmp_path, capsys):
         [
             "kitti", "track", "--detections", str(tmp_path / "det"), "--seqmap",
             str(tmp_path / "seqmap"), "--calib", str(tmp_path / "calib"), "--out", str(out),
+            "--set", "lifecycle.hits_tau=0",  # rows carry their detections' scores as they are
         ]
     )  # fmt: skip
     assert rc == 0

@@ -5,7 +5,7 @@ Tracks the 11 val sequences (PointRCNN detections) as ``easypoly kitti track`` d
 KITTI 3D MOT protocol at 3D IoU 0.25, with the per-frame and with the track-level score column.
 The figures must stay within a tolerance of the recorded ones (a regression check on accuracy,
 not a timing). Update GOLDEN only together with the preset (the cross-validated preset's one
-val run: README, "KITTI tracking").
+val run, then the hit-count change's: README, "KITTI tracking").
 """
 
 import pytest
@@ -18,8 +18,8 @@ from easypoly.eval.kitti.mot import evaluate_class
 
 #: score column -> class -> (sAMOTA, MOTA) in percent, benchmarks/kitti_bench.py, kitti preset.
 GOLDEN = {
-    "frame": {"car": (93.21, 87.61), "pedestrian": (80.77, 70.69), "cyclist": (91.92, 83.75)},
-    "track": {"car": (93.91, 87.61), "pedestrian": (81.24, 70.69), "cyclist": (95.30, 83.75)},
+    "frame": {"car": (92.31, 88.04), "pedestrian": (82.28, 73.07), "cyclist": (91.92, 83.75)},
+    "track": {"car": (94.42, 88.04), "pedestrian": (82.67, 73.07), "cyclist": (95.30, 83.75)},
 }
 TOLERANCE = 0.5  # percentage points
 

@@ -202,6 +202,7 @@ def _one_or_per_class(one: Any, per_class: type) -> Any:
 MatcherOrPerClass = _one_or_per_class(MatcherName, MatcherPerClass)
 PositiveIntOrPerClass = _one_or_per_class(PositiveInt, PositiveIntPerClass)
 NonNegIntOrPerClass = _one_or_per_class(NonNegInt, NonNegIntPerClass)
+NonNegFloatOrPerClass = _one_or_per_class(NonNegFloat, NonNegFloatPerClass)
 ScoreUpdateOrPerClass = _one_or_per_class(ScoreUpdate, ScoreUpdatePerClass)
 
 

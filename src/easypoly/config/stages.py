@@ -15,6 +15,7 @@ from easypoly.config.fields import (
     MetricPerClass,
     MotionPerClass,
     NonNegFloat,
+    NonNegFloatOrPerClass,
     NonNegFloatPerClass,
     NonNegIntOrPerClass,
     ParamsPerClass,
@@ -367,7 +368,7 @@ class LifecycleConfig(_Section):
     punish_num: NonNegIntOrPerClass = 1
     #: beyond the paper: the output score is the track score times 1 - exp(-hits / hits_tau),
     #: so that the few-hit tracks (most false positives) rank below long ones (0: off)
-    hits_tau: NonNegFloat = 0.0
+    hits_tau: NonNegFloatOrPerClass = 0.0
     #: beyond the paper: the output score is (1 - w) x the track score + w x its online average
     #: (the statistic of ``death.mode: average``), before the ``hits_tau`` factor (0: off)
     output_mean_weight: UnitFloat = 0.0

@@ -50,11 +50,17 @@ def build_stages(config: TrackerConfig) -> Stages:
         associate=association,
         update=UpdateStage(groups, window_of_class, mean_of_class),
         lifecycle=_lifecycle(config, groups, window_of_class, window),
-        output=OutputStage(groups, config.lifecycle.hits_tau, config.lifecycle.output_mean_weight),
+        output=OutputStage(groups, _hits_tau(config), config.lifecycle.output_mean_weight),
         state_dim=groups.state_dim,
         window=window,
         n_groups=len(groups.groups),
     )
+
+
+def _hits_tau(config: TrackerConfig) -> np.ndarray:
+    """(n_classes,) ``lifecycle.hits_tau`` by class id (0: no hit-count factor)."""
+    tau = config.lifecycle.hits_tau
+    return np.array([for_class(tau, c) for c in CLASS_NAMES], dtype=np.float64)
 
 
 def _per_class(values: dict[str, float], fill: float = np.nan) -> np.ndarray:

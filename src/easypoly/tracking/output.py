@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,14 +20,19 @@ class OutputStage:
 
     Attributes:
         groups: the filter groups (centre, heading and velocity from the states).
-        hits_tau: > 0: the output score is the track score times ``1 - exp(-hits / hits_tau)``.
+        hits_tau: (n_classes,) by class id; where > 0 the output score is the track score
+            times ``1 - exp(-hits / hits_tau)``.
         mean_weight: in [0, 1], the weight of the track's online average score in the output
             score, ``(1 - w) score + w mean_score``, before the ``hits_tau`` factor.
     """
 
     groups: MotionGroups
-    hits_tau: float
+    hits_tau: np.ndarray
     mean_weight: float = 0.0
+    _any_tau: bool = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_any_tau", bool(np.any(self.hits_tau > 0.0)))
 
     def __call__(self, table: TrackTable, show: np.ndarray) -> TrackBoxes:
         """The tracks ``show`` (N,) bool; ``matched`` where the track was matched this frame
@@ -39,8 +44,10 @@ class OutputStage:
         score = rows.score
         if self.mean_weight > 0.0:
             score = score + self.mean_weight * (rows.mean_score - score)
-        if self.hits_tau > 0.0:
-            score = score * -np.expm1(-rows.hits / self.hits_tau)
+        if self._any_tau:
+            tau = self.hits_tau[rows.label]
+            on = tau > 0.0
+            score = score * np.where(on, -np.expm1(-rows.hits / np.where(on, tau, 1.0)), 1.0)
         boxes = Boxes(center, rows.wlh, yaw, velocity, score, rows.label)
         matched = rows.misses == 0
         return TrackBoxes(boxes, rows.id, matched, np.where(matched, rows.det, -1))

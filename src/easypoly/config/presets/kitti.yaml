@@ -13,8 +13,14 @@
 #   car:        adopted, min_hit 1 and max_age 10 (CV gain +2.25 sAMOTA, jackknife SE 1.89)
 #   pedestrian: kept AB3DMOT's (CV gain -0.58, SE 3.08)
 #   cyclist:    kept AB3DMOT's (CV gain +5.94, SE 21.39)
+# Then one pre-registered change, no search: easypoly's hit-count factor of the output score
+# (lifecycle.hits_tau 1.3, its value in the easypoly preset), taken by a class when its train
+# gain (same objective, all ten sequences) minus the gain's jackknife SE is positive:
+#   car +0.25 (SE 0.21) and pedestrian +5.02 (SE 2.94): taken; cyclist +4.54 (SE 5.42): not
 # Scores: the tracker keeps the matched detection's score (no score filter, no score-based
-# death), so any scale works; --score-out detector writes PointRCNN's logits back bit for bit.
+# death), so any scale works; --score-out detector writes PointRCNN's logits back bit for bit
+# where a row carries its detection's score (cyclists; car and pedestrian scores carry the
+# hit-count factor below, written as the logit of the tracker's score).
 base: ab3dmot
 
 lifecycle:
@@ -23,3 +29,6 @@ lifecycle:
   min_hit: {car: 1, pedestrian: 1, cyclist: 3}
   max_age: {car: 10, pedestrian: 4, cyclist: 4}
   punish_num: {car: 1, pedestrian: 3, cyclist: 3}
+  # car and pedestrian: output score x (1 - exp(-hits / 1.3)), so that tracks with one or two
+  # hits rank below established ones in the sAMOTA threshold sweep (see the header)
+  hits_tau: {default: 0.0, car: 1.3, pedestrian: 1.3}
