@@ -31,6 +31,10 @@ GRID = int(2 * RANGE / VOXEL)
 GROUND = 0.25  # m, points below this height are ground
 #: Per class, m: cells whose centre is at most this far from a box centre are its positives.
 POSITIVE_RADIUS = (1.2, 0.8)
+#: Per class: QFL weight of a positive cell's own-class term. QFL's gradient on a positive
+#: grows with (quality - score) cubed, and a small box's BEV IoU quality starts near 0, so
+#: without a boost the pedestrian logits barely leave their prior within a few CPU minutes.
+POSITIVE_WEIGHT = (1.0, 8.0)
 
 
 def rasterize(points: Tensor) -> Tensor:
@@ -126,8 +130,10 @@ def detection_loss(
     box = pred.reshape(-1, 7)[rows]
     quality = torch.zeros(b * h * w)
     quality[rows] = iou_bev_aligned(box.detach(), gt).clamp(0.0, 1.0)
+    weight = torch.ones_like(logits)
+    weight[rows, cls[rows]] = torch.tensor(POSITIVE_WEIGHT)[cls[rows]]
     n = max(len(rows), 1)
-    qfl = quality_focal_loss(logits, (cls, quality), avg_factor=n)
+    qfl = quality_focal_loss(logits, (cls, quality), weight, avg_factor=n)
     if len(rows):
         ciou = ciou_loss(box, gt, mode="3d")
         yaw_pred = reg.permute(0, 2, 3, 1).reshape(-1, 8)[rows, 6:8]

@@ -31,12 +31,14 @@ SENSOR = (0.94, 0.0, 1.84)  # m, the sim's LIDAR_TOP mount in the ego frame
 @dataclass(frozen=True)
 class Frame:
     """One key frame: ``boxes`` (M, 7) in the ego frame, ``labels`` (M,) indices into
-    :data:`CLASS_NAMES`; ``ego_xy`` (2,) m and ``ego_yaw`` rad: the ego pose in the world."""
+    :data:`CLASS_NAMES`, ``tokens`` their M annotation tokens; ``ego_xy`` (2,) m and ``ego_yaw``
+    rad: the ego pose in the world."""
 
     sample_token: str
     scene_token: str
     boxes: np.ndarray
     labels: np.ndarray
+    tokens: tuple[str, ...]
     ego_xy: np.ndarray
     ego_yaw: float
 
@@ -75,7 +77,7 @@ def load_frames(dataroot: str | Path, version: str) -> list[Frame]:
         pose = pose_of[s["token"]]
         ego_xy = np.asarray(pose["translation"][:2], dtype=np.float64)
         ego_yaw = quaternion_yaw(pose["rotation"])
-        rows, labels = [], []
+        rows, labels, tokens = [], [], []
         for a in annotations.get(s["token"], []):
             label = instance_label[a["instance_token"]]
             if label < 0:
@@ -83,11 +85,18 @@ def load_frames(dataroot: str | Path, version: str) -> list[Frame]:
             x, y, z = a["translation"]
             rows.append([x, y, z, *a["size"], quaternion_yaw(a["rotation"])])
             labels.append(label)
+            tokens.append(a["token"])
         boxes = np.asarray(rows, dtype=np.float64).reshape(-1, 7)
         boxes = to_ego(boxes, ego_xy, ego_yaw)
         frames.append(
             Frame(
-                s["token"], s["scene_token"], boxes, np.asarray(labels, np.int64), ego_xy, ego_yaw
+                s["token"],
+                s["scene_token"],
+                boxes,
+                np.asarray(labels, np.int64),
+                tuple(tokens),
+                ego_xy,
+                ego_yaw,
             )
         )
     return frames

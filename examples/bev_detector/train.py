@@ -32,11 +32,13 @@ MIN_POINTS = 2  # a box with fewer ray hits is not a training target (nothing to
 @dataclass(frozen=True)
 class Sample:
     """A ray-cast frame: ``points`` (P, 3), ``boxes`` (M, 7) visible ground truth in the grid,
-    ``labels`` (M,)."""
+    ``labels`` (M,); ``visible`` (K,) bool and ``hits`` (K,) ray hits over the frame's K boxes."""
 
     points: torch.Tensor
     boxes: torch.Tensor
     labels: torch.Tensor
+    visible: np.ndarray
+    hits: np.ndarray
 
 
 def make_sample(frame: Frame, rng: np.random.Generator) -> Sample:
@@ -47,6 +49,8 @@ def make_sample(frame: Frame, rng: np.random.Generator) -> Sample:
         torch.from_numpy(points),
         torch.from_numpy(frame.boxes[keep]).float(),
         torch.from_numpy(frame.labels[keep]),
+        keep,
+        hits,
     )
 
 
@@ -76,8 +80,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenes", type=int, default=3)
     parser.add_argument("--samples", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--epochs", type=int, default=40)
-    parser.add_argument("--minutes", type=float, default=2.5, help="training time budget")
+    parser.add_argument("--epochs", type=int, default=17)
+    parser.add_argument("--minutes", type=float, default=4.0, help="training time cap")
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--threads", type=int, default=2)
