@@ -46,8 +46,9 @@ def _order(scores, valid):
     return sorted(idx, key=lambda i: (-scores[i], i))
 
 
-def brute_circle(boxes, scores, labels, radius_of, valid=None):
-    """Greedy by score: a kept box suppresses later boxes of its class within the radius."""
+def _brute_keep(scores, valid, suppresses):
+    """Greedy by score over the valid boxes: keep the best box not suppressed yet, which
+    suppresses each later box ``j`` with ``suppresses(i, j)``."""
     n = len(scores)
     valid = [True] * n if valid is None else list(valid)
     suppressed = [False] * n
@@ -57,30 +58,30 @@ def brute_circle(boxes, scores, labels, radius_of, valid=None):
         if suppressed[i]:
             continue
         keep[i] = True
-        r = radius_of(labels[i])
         for j in order[k + 1 :]:
-            if labels[j] != labels[i] or r < 0:
-                continue
-            d = math.hypot(boxes[i][0] - boxes[j][0], boxes[i][1] - boxes[j][1])
-            if d <= r:
+            if suppresses(i, j):
                 suppressed[j] = True
     return keep
+
+
+def brute_circle(boxes, scores, labels, radius_of, valid=None):
+    """Greedy by score: a kept box suppresses later boxes of its class within the radius."""
+
+    def within(i, j):
+        r = radius_of(labels[i])
+        d = math.hypot(boxes[i][0] - boxes[j][0], boxes[i][1] - boxes[j][1])
+        return labels[j] == labels[i] and r >= 0 and d <= r
+
+    return _brute_keep(scores, valid, within)
 
 
 def brute_greedy(boxes, scores, labels, threshold, iou=shapely_iou, valid=None):
-    n = len(scores)
-    valid = [True] * n if valid is None else list(valid)
-    suppressed = [False] * n
-    keep = [False] * n
-    order = _order(scores, valid)
-    for k, i in enumerate(order):
-        if suppressed[i]:
-            continue
-        keep[i] = True
-        for j in order[k + 1 :]:
-            if labels[j] == labels[i] and iou(boxes[i], boxes[j]) > threshold:
-                suppressed[j] = True
-    return keep
+    """Greedy by score: a kept box suppresses later boxes of its class above the IoU."""
+
+    def overlaps(i, j):
+        return labels[j] == labels[i] and iou(boxes[i], boxes[j]) > threshold
+
+    return _brute_keep(scores, valid, overlaps)
 
 
 def brute_soft(boxes, scores, labels, sigma_of, threshold_of, iou=shapely_iou, valid=None):

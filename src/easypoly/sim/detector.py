@@ -30,6 +30,7 @@ from functools import cache
 
 import numpy as np
 
+from easypoly.datasets.nuscenes.submission import MAX_BOXES_PER_SAMPLE
 from easypoly.sim.profiles import Profile, table
 from easypoly.sim.truth import ATTR, CATEGORIES, WorldTruth
 
@@ -60,7 +61,6 @@ _FP_ATTRIBUTE = {
 _MEAN_SIZE = {
     name: np.array(next(c[2] for c in CATEGORIES if c[1] == name)) for name in DETECTION_NAMES
 }
-MAX_BOXES_PER_SAMPLE = 500
 NEAR_OBJECT = 4.0  # m: clutter "near an object" lies 1-4 m from a true box centre
 
 

@@ -38,8 +38,7 @@ def assemble_submission(
             o += 1
         ka = key_offsets[s]
         kb = key_offsets[s + 1]
-        out[o : o + kb - ka] = keys[ka:kb]
-        o += kb - ka
+        o = _copy(out, o, keys, ka, kb)
         out[o] = 58
         out[o + 1] = 91
         o += 2
@@ -47,83 +46,48 @@ def assemble_submission(
             if r > 0:
                 out[o] = 44
                 o += 1
-            m = starts[1] - starts[0]
-            out[o : o + m] = pieces[starts[0] : starts[1]]
-            o += m
-            out[o : o + kb - ka] = keys[ka:kb]
-            o += kb - ka
-            # centre
-            m = starts[2] - starts[1]
-            out[o : o + m] = pieces[starts[1] : starts[2]]
-            o += m
-            q = p0
-            while center[q] != 93:
-                q += 1
-            out[o : o + q - p0] = center[p0:q]
-            o += q - p0
-            p0 = q + 3  # "],["
-            # size
-            m = starts[3] - starts[2]
-            out[o : o + m] = pieces[starts[2] : starts[3]]
-            o += m
-            q = p1
-            while size[q] != 93:
-                q += 1
-            out[o : o + q - p1] = size[p1:q]
-            o += q - p1
-            p1 = q + 3
-            # rotation
-            m = starts[4] - starts[3]
-            out[o : o + m] = pieces[starts[3] : starts[4]]
-            o += m
-            q = p2
-            while rotation[q] != 93:
-                q += 1
-            out[o : o + q - p2] = rotation[p2:q]
-            o += q - p2
-            p2 = q + 3
-            # velocity
-            m = starts[5] - starts[4]
-            out[o : o + m] = pieces[starts[4] : starts[5]]
-            o += m
-            q = p3
-            while velocity[q] != 93:
-                q += 1
-            out[o : o + q - p3] = velocity[p3:q]
-            o += q - p3
-            p3 = q + 3
-            # id
-            m = starts[6] - starts[5]
-            out[o : o + m] = pieces[starts[5] : starts[6]]
-            o += m
-            q = p5
-            while ids[q] != 44 and ids[q] != 93:
-                q += 1
-            out[o : o + q - p5] = ids[p5:q]
-            o += q - p5
-            p5 = q + 1
-            # name
-            m = starts[7] - starts[6]
-            out[o : o + m] = pieces[starts[6] : starts[7]]
-            o += m
-            a = name_offsets[label[row]]
-            b = name_offsets[label[row] + 1]
-            out[o : o + b - a] = names[a:b]
-            o += b - a
-            # score
-            m = starts[8] - starts[7]
-            out[o : o + m] = pieces[starts[7] : starts[8]]
-            o += m
-            q = p4
-            while score[q] != 44 and score[q] != 93:
-                q += 1
-            out[o : o + q - p4] = score[p4:q]
-            o += q - p4
-            p4 = q + 1
-            m = starts[9] - starts[8]
-            out[o : o + m] = pieces[starts[8] : starts[9]]
-            o += m
+            o = _copy(out, o, pieces, starts[0], starts[1])
+            o = _copy(out, o, keys, ka, kb)
+            o = _copy(out, o, pieces, starts[1], starts[2])
+            o, p0 = _copy_entry(out, o, center, p0, True)
+            o = _copy(out, o, pieces, starts[2], starts[3])
+            o, p1 = _copy_entry(out, o, size, p1, True)
+            o = _copy(out, o, pieces, starts[3], starts[4])
+            o, p2 = _copy_entry(out, o, rotation, p2, True)
+            o = _copy(out, o, pieces, starts[4], starts[5])
+            o, p3 = _copy_entry(out, o, velocity, p3, True)
+            o = _copy(out, o, pieces, starts[5], starts[6])
+            o, p5 = _copy_entry(out, o, ids, p5, False)
+            o = _copy(out, o, pieces, starts[6], starts[7])
+            o = _copy(out, o, names, name_offsets[label[row]], name_offsets[label[row] + 1])
+            o = _copy(out, o, pieces, starts[7], starts[8])
+            o, p4 = _copy_entry(out, o, score, p4, False)
+            o = _copy(out, o, pieces, starts[8], starts[9])
             row += 1
         out[o] = 93
         o += 1
     return o
+
+
+@njit(boundscheck=False, inline="always")
+def _copy(out, o, src, a, b):
+    """Write ``src[a:b]`` into ``out`` at ``o``; return the index after it."""
+    out[o : o + b - a] = src[a:b]
+    return o + b - a
+
+
+@njit(boundscheck=False, inline="always")
+def _copy_entry(out, o, text, p, row):
+    """Write the entry of orjson's array text that starts at ``text[p]`` (a row of a 2D
+    array's, with ``row``, else a number or string of a 1D array's) into ``out`` at ``o``;
+    return the index after it in ``out`` and where the next entry starts in ``text``."""
+    q = p
+    if row:
+        while text[q] != 93:
+            q += 1
+        nxt = q + 3  # "],["
+    else:
+        while text[q] != 44 and text[q] != 93:
+            q += 1
+        nxt = q + 1
+    return _copy(out, o, text, p, q), nxt

@@ -36,17 +36,24 @@ def load_json(path: str | os.PathLike[str]) -> object:
     return load_json_counting(path, None)[0]
 
 
-def read_input(path: str | os.PathLike[str]) -> bytes:
-    """The bytes of an input file; InputError naming the file if it cannot be read."""
-    path = Path(path)
+@contextlib.contextmanager
+def _input_errors(path: Path) -> Iterator[None]:
+    """Raise the OSError of reading the input file ``path`` as an InputError naming it."""
     try:
-        return path.read_bytes()
+        yield
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except IsADirectoryError:
         raise InputError(f"{path}: is a directory, not a JSON file") from None
     except OSError as error:
         raise InputError(f"{path}: cannot read ({error.strerror or error})") from None
+
+
+def read_input(path: str | os.PathLike[str]) -> bytes:
+    """The bytes of an input file; InputError naming the file if it cannot be read."""
+    path = Path(path)
+    with _input_errors(path):
+        return path.read_bytes()
 
 
 def map_input(path: str | os.PathLike[str]):
@@ -57,18 +64,11 @@ def map_input(path: str | os.PathLike[str]):
     import mmap
 
     path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            try:
-                return mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)
-            except (ValueError, OSError):  # empty, or not mappable (a pipe, ...)
-                return handle.read()
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a JSON file") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read ({error.strerror or error})") from None
+    with _input_errors(path), open(path, "rb") as handle:
+        try:
+            return mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)
+        except (ValueError, OSError):  # empty, or not mappable (a pipe, ...)
+            return handle.read()
 
 
 def load_json_counting(path: str | os.PathLike[str], needle: bytes | None) -> tuple[object, int]:

@@ -135,6 +135,23 @@ _NULL = np.frombuffer(b"null", dtype=np.uint8).copy()
 
 
 @njit(boundscheck=False)
+def _after_key(buf, i, n, state):
+    """Index after the colon of the object member whose key opens at ``buf[i]`` (the key
+    counted in ``state`` as :func:`skip_value` counts strings), or -1."""
+    if i >= n or buf[i] != 34:
+        return -1
+    end, flags = _string_end(buf, i, n)
+    state[S_FLAGS] |= flags
+    if end < 0:
+        return -1
+    state[S_KEY_COUNT] += _is_sample_token(buf, i + 1, end - 1)
+    i = _ws(buf, end, n)
+    if i >= n or buf[i] != 58:
+        return -1
+    return i + 1
+
+
+@njit(boundscheck=False)
 def skip_value(buf, i, stack, state):
     """Index after the JSON value at ``buf[i]`` (whitespace first allowed), validating it, or
     -1; every string equal to ``sample_token`` adds one to ``state[S_KEY_COUNT]``. ``stack``:
@@ -161,17 +178,7 @@ def skip_value(buf, i, stack, state):
                 i += 1
                 closed = True
             elif c == 123:  # the first key
-                if buf[i] != 34:
-                    return -1
-                end, flags = _string_end(buf, i, n)
-                state[S_FLAGS] |= flags
-                if end < 0:
-                    return -1
-                state[S_KEY_COUNT] += _is_sample_token(buf, i + 1, end - 1)
-                i = _ws(buf, end, n)
-                if i >= n or buf[i] != 58:
-                    return -1
-                i += 1
+                i = _after_key(buf, i, n, state)
         elif c == 34:
             end, flags = _string_end(buf, i, n)
             state[S_FLAGS] |= flags
@@ -213,17 +220,9 @@ def skip_value(buf, i, stack, state):
             if c == 44:  # ,
                 i = _ws(buf, i + 1, n)
                 if top == 123:
-                    if i >= n or buf[i] != 34:
+                    i = _after_key(buf, i, n, state)
+                    if i < 0:
                         return -1
-                    end, flags = _string_end(buf, i, n)
-                    state[S_FLAGS] |= flags
-                    if end < 0:
-                        return -1
-                    state[S_KEY_COUNT] += _is_sample_token(buf, i + 1, end - 1)
-                    i = _ws(buf, end, n)
-                    if i >= n or buf[i] != 58:
-                        return -1
-                    i += 1
                 break  # a value is expected
             if (top == 123 and c == 125) or (top == 91 and c == 93):
                 depth -= 1

@@ -191,7 +191,9 @@ def scan_results(
                         for j in range(width):
                             while i < n and _is_ws(buf[i]):
                                 i += 1
-                            # a JSON number -> value; status 1: left to float()
+                            # a JSON number -> value, as _scan_number._number (calling it, even
+                            # inline="always", makes this kernel 15 % slower); status 1: left
+                            # to float()
                             start = i
                             negative = False
                             if i < n and buf[i] == 45:

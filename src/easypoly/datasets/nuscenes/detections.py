@@ -236,15 +236,7 @@ def _chunk_columns(
         bad = np.zeros(len(records), dtype=bool)
     else:
         bad = np.array([a != b for a, b in zip(token_column, tokens, strict=True)], dtype=bool)
-    bad |= ~(
-        np.isfinite(translation).all(1)
-        & np.isfinite(size).all(1)
-        & np.isfinite(rotation).all(1)
-        & np.isfinite(velocity).all(1)
-        & np.isfinite(score)
-    )
-    bad |= (size <= 0).any(1)
-    bad |= np.sqrt(np.einsum("ij,ij->i", rotation, rotation)) < _MIN_QUATERNION_NORM
+    bad |= bad_rows(translation, size, rotation, velocity, score)
     bad |= code < 0
     return translation, size, rotation, velocity, score, code, bad
 
@@ -342,7 +334,7 @@ def _read_reference(
 
 def bad_rows(translation, size, rotation, velocity, score) -> np.ndarray:
     """Rows failing a value check: a non-finite number, a non-positive size, a quaternion of
-    (near) zero norm (the checks of :func:`_chunk_columns`)."""
+    (near) zero norm."""
     bad = ~(
         np.isfinite(translation).all(1)
         & np.isfinite(size).all(1)

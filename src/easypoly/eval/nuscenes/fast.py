@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
+from easypoly.datasets.nuscenes.submission import MAX_BOXES_PER_SAMPLE
 from easypoly.eval.nuscenes.fast_boxes import BoxTable, Prepared
 from easypoly.eval.nuscenes.fast_data import CLASS_RANGE, prepare
-from easypoly.eval.nuscenes.fast_load import MAX_BOXES_PER_SAMPLE
 from easypoly.eval.nuscenes.fast_match import GATE, accumulate, clear_counts
 from easypoly.io_utils import atomic_write_text
 

@@ -15,11 +15,9 @@ from easypoly.datasets.nuscenes._json import (
     load_json_counting,
 )
 from easypoly.datasets.nuscenes.annotations import BIKE_RACK_CATEGORY, TRACKING_CATEGORIES
+from easypoly.datasets.nuscenes.submission import MAX_BOXES_PER_SAMPLE
 from easypoly.errors import InputError, InputWarning
 from easypoly.eval.nuscenes.fast_boxes import CLASS_INDEX, Frames, RawBoxes
-
-#: the devkit's limit on the result boxes of one sample
-MAX_BOXES_PER_SAMPLE = 500
 
 
 def load_frames(dataroot: str | os.PathLike[str], version: str, split: str) -> Frames:
