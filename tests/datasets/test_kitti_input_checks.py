@@ -10,7 +10,7 @@ import pytest
 
 from easypoly.cli import main
 from easypoly.datasets.kitti import read_detections, read_labels, read_results, read_seqmap
-from easypoly.datasets.kitti.files import read_detection_split
+from easypoly.datasets.kitti.detection_files import read_detection_split
 from easypoly.errors import InputError
 from easypoly.eval.kitti.hota import load_pairs
 from easypoly.eval.kitti.mot import evaluate_class

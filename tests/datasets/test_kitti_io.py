@@ -28,7 +28,8 @@ from easypoly.datasets.kitti import (
     sigmoid,
     write_results,
 )
-from easypoly.datasets.kitti.files import read_detection_split, wrap_kitti_angle
+from easypoly.datasets.kitti.detection_files import read_detection_split
+from easypoly.datasets.kitti.files import wrap_kitti_angle
 from easypoly.errors import InputError
 
 LABELS = """\

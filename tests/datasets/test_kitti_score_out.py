@@ -7,7 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from easypoly.datasets.kitti.files import KittiObjects, ScoreScale, sigmoid
+from easypoly.datasets.kitti.detection_files import ScoreScale, sigmoid
+from easypoly.datasets.kitti.files import KittiObjects
 from easypoly.datasets.kitti.run import MAX_LOGIT, SCORE_OUTPUTS, detector_scale_scores
 
 

@@ -25,7 +25,7 @@ from easypoly.datasets.nuscenes import (
     write_submission,
 )
 from easypoly.datasets.nuscenes import submission as submission_module
-from easypoly.datasets.nuscenes._json import ScannedFile, scan_file
+from easypoly.datasets.nuscenes._scan_file import ScannedFile, scan_file
 from easypoly.datasets.nuscenes.detections import DETECTION_CLASSES
 from easypoly.errors import InputError, InputWarning
 from easypoly.sim import simulate_world
@@ -318,14 +318,14 @@ def test_writer_kernel_writes_the_python_writers_bytes(world, tmp_path):
 def test_writer_kernel_in_small_pieces_writes_the_same_bytes(world, tmp_path, monkeypatch):
     """The kernel writes a few thousand samples per piece: pieces of a few records, and of
     more records than one sample holds, give the bytes of one piece."""
-    from easypoly.datasets.nuscenes import submission
+    from easypoly.datasets.nuscenes import submission_json
 
     _, split = world
     tracks = _tracks(split, 3)
     with numba_enabled(True):
         whole = write_submission(tmp_path / "whole.json", split, tracks).read_bytes()
         for records in (1, 7, 10**6):
-            monkeypatch.setattr(submission, "_PIECE_RECORDS", records)
+            monkeypatch.setattr(submission_json, "_PIECE_RECORDS", records)
             path = write_submission(tmp_path / f"p{records}.json", split, tracks)
             assert path.read_bytes() == whole
 
@@ -392,11 +392,11 @@ def test_foreign_result_samples_warn_once(world, tmp_path):
 @pytest.fixture
 def two_threads(monkeypatch):
     """Large-file reading in two halves, for small files: every results object is split."""
-    from easypoly.datasets.nuscenes import _json
+    from easypoly.datasets.nuscenes import _scan_threads
 
-    monkeypatch.setattr(_json, "PARALLEL_BYTES", 0)
-    monkeypatch.setattr(_json, "_threads", lambda: 2)
-    return _json
+    monkeypatch.setattr(_scan_threads, "PARALLEL_BYTES", 0)
+    monkeypatch.setattr(_scan_threads, "_threads", lambda: 2)
+    return _scan_threads
 
 
 def test_two_threads_read_what_one_reads(world, two_threads):

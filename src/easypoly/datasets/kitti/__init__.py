@@ -2,16 +2,18 @@
 and the conversion to a nuScenes-format benchmark (:func:`export_benchmark`)."""
 
 from easypoly.datasets.kitti.calib import KittiCalibration, read_calib
-from easypoly.datasets.kitti.files import (
+from easypoly.datasets.kitti.detection_files import (
     DETECTION_TYPE_NAMES,
-    KittiObjects,
-    format_results,
     read_detection_dir,
     read_detections,
+    sigmoid,
+)
+from easypoly.datasets.kitti.files import (
+    KittiObjects,
+    format_results,
     read_labels,
     read_results,
     read_seqmap,
-    sigmoid,
     write_results,
 )
 from easypoly.datasets.kitti.frames import (

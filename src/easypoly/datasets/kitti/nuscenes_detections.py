@@ -10,8 +10,9 @@ import numpy as np
 
 from easypoly.association.matchers import greedy
 from easypoly.boxes import wrap_angle
+from easypoly.datasets.kitti.detection_files import read_detection_dir
 from easypoly.datasets.kitti.ego_motion import to_world
-from easypoly.datasets.kitti.files import KittiObjects, read_detection_dir
+from easypoly.datasets.kitti.files import KittiObjects
 from easypoly.datasets.kitti.frames import camera_to_ground
 from easypoly.datasets.kitti.nuscenes_layout import SceneLayout
 from easypoly.errors import InputError

@@ -12,13 +12,8 @@ import numpy as np
 
 from easypoly.classes import CLASS_NAMES
 from easypoly.datasets.kitti.calib import KittiCalibration, read_calib
-from easypoly.datasets.kitti.files import (
-    KittiObjects,
-    ScoreScale,
-    read_detection_split,
-    read_seqmap,
-    write_results,
-)
+from easypoly.datasets.kitti.detection_files import ScoreScale, read_detection_split
+from easypoly.datasets.kitti.files import KittiObjects, read_seqmap, write_results
 from easypoly.datasets.kitti.frames import (
     CLASS_TO_KITTI_TYPE,
     KITTI_IMAGE_SIZE,
@@ -254,8 +249,9 @@ def load_split_inputs(
 ) -> SplitInputs:
     """(sequence, n_frames, detections, calibration) for every sequence of the seqmap.
 
-    ``score``: the detection score scale (:data:`easypoly.datasets.kitti.files.SCORE_CHOICES`),
-    decided once over all sequences and classes (:func:`read_detection_split`).
+    ``score``: the detection score scale
+    (:data:`easypoly.datasets.kitti.detection_files.SCORE_CHOICES`), decided once over all
+    sequences and classes (:func:`read_detection_split`).
     """
     seqmap = read_seqmap(seqmap_path)
     calibs = {}

@@ -9,12 +9,11 @@ from easypoly.datasets.nuscenes.annotations import (
 from easypoly.datasets.nuscenes.detections import DETECTION_CLASSES, Detections, read_detections
 from easypoly.datasets.nuscenes.submission import (
     MAX_BOXES_PER_SAMPLE,
-    Submission,
     config_path_for,
-    read_submission,
     submission_from_ground_truth,
     write_submission,
 )
+from easypoly.datasets.nuscenes.submission_reader import Submission, read_submission
 from easypoly.datasets.nuscenes.tables import (
     PREDEFINED_SPLITS,
     TABLE_NAMES,

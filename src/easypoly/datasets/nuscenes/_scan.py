@@ -1,8 +1,8 @@
 """The numba fast path of the nuScenes JSON readers: statuses, scanner state, JSON token kernels.
 
-The fast path of :mod:`easypoly.datasets.nuscenes.detections` and ``submission``: one pass over
-the file's bytes fills the box columns (translation, size, rotation, velocity, score, class
-code, tracking-id spans) without building a Python object per record. It only ever *accepts*
+The fast path of :mod:`easypoly.datasets.nuscenes.detections` and ``submission_reader``: one
+pass over the file's bytes fills the box columns (translation, size, rotation, velocity, score,
+class code, tracking-id spans) without building a Python object per record. It only ever *accepts*
 what it fully understands: valid JSON whose ``results`` records carry each known field once,
 with plain (escape-free) tokens and class names and numbers where numbers go. Anything else
 (a syntax error, a missing or repeated field, a string where a number goes, NaN, an escaped
@@ -13,7 +13,8 @@ the files it accepts: there it gives the same arrays (tests compare them).
 
 The kernels, by module: this one (statuses, the state vector, whitespace, strings, any JSON
 value), ``_scan_number`` (numbers), ``_scan_records`` (the records of ``results``) and
-``_assemble`` (the writer's fast path).
+``_assemble`` (the writer's fast path); they are called from ``_scan_file`` (the top-level
+object) and ``_scan_threads`` (``results``, in one or two threads).
 
 Without numba (not installed, or ``EASYPOLY_DISABLE_NUMBA``) the readers use the reference
 path only: a byte loop in plain Python would take minutes.

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from easypoly.datasets.nuscenes.submission import read_submission
+from easypoly.datasets.nuscenes.submission_reader import read_submission
 from easypoly.datasets.nuscenes.tables import PREDEFINED_SPLITS, custom_splits, load_split
 from easypoly.errors import InputError, MissingExtraError
 
