@@ -1,69 +1,124 @@
-"""Fused per-group predict and update kernels (numba), for the small batches of a tracker frame.
+"""Generic per-group predict and update kernels (numba), for the small batches of a tracker frame.
 
 For N ~ 1-50 tracks the vectorised numpy path of :mod:`easypoly.filters.kalman` is dominated
 by the overhead of its few dozen numpy calls; these kernels do the whole predict (adaptive Q,
 f, F, Q, F P F^T + Q) or update (h, H, residual, flip, adaptive R, weighted Joseph update) of a
-group in one call. They implement the same formulas as the numpy path (which stays the
-reference; tests check the two agree) and run as plain Python when numba is absent (correct
-but slow: :class:`~easypoly.filters.adaptive.TrackFilter` then uses numpy instead).
+group in one call. The physics is the motion model's: its scalar kernels
+(:class:`easypoly.motion.base.Kernels`: speed, transition, measurement, one track per call)
+are bound into one specialised copy of each generic kernel per model class
+(:func:`specialised`), compiled and cached by numba like any ``njit`` kernel. They implement
+the same formulas as the numpy path (which stays the reference; tests check the two agree)
+and run as plain Python when numba is absent (correct but slow:
+:class:`~easypoly.filters.adaptive.TrackFilter` then uses numpy instead).
 
-Model codes: 0 CV, 1 CA, 2 CTRA, 3 Bicycle. ``var`` (3,) holds the variances of the model's
-noise inputs, zero-padded, and ``qdiag`` (S,) a fixed diagonal Q replacing them (empty: not
-used; see :func:`kernel_spec`); ``adapt`` (7,) is ``[enabled, decrease, increase, low, high,
-scale_min, scale_max]``.
+``var`` (I,) holds the variances of the model's noise inputs and ``qdiag`` (S,) a fixed
+diagonal Q replacing them (empty: not used); ``params`` (P,) the model's
+:meth:`~easypoly.motion.base.MotionModel.kernel_params`; ``length`` (N,) box lengths (m), or
+empty when the model does not read them; ``adapt`` (7,) is ``[enabled, decrease, increase,
+low, high, scale_min, scale_max]``.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
+import types
 
 import numpy as np
 
 from easypoly._numba import njit
-from easypoly.motion.linear import CA, CV
-from easypoly.motion.nonlinear import CTRA, MIN_REAR_DISTANCE, Bicycle
 
-__all__ = [
-    "KERNEL_MODELS",
-    "adapt_array",
-    "has_kernel",
-    "kernel_spec",
-    "predict_kernel",
-    "update_kernel",
-]
-
-#: Motion models (by name) that the kernels implement.
-KERNEL_MODELS = ("cv", "ca", "ctra", "bicycle")
-_KERNEL_TYPES = (CV, CA, CTRA, Bicycle)
+__all__ = ["adapt_array", "has_kernel", "specialised"]
 
 
 def has_kernel(model) -> bool:
-    """The kernels implement ``model``: one of the built-in classes itself, not a subclass
-    (which may change the formulas but keep the name)."""
-    return type(model) in _KERNEL_TYPES
+    """``model``'s class itself sets scalar kernels (a subclass of a model with kernels may
+    change the formulas and keeps the numpy path until it sets its own)."""
+    return type(model).__dict__.get("kernels") is not None
 
 
+@functools.cache
+def specialised(cls: type, inputs: int) -> tuple:
+    """``(predict, update)``: :func:`predict_kernel` and :func:`update_kernel` bound to the
+    scalar kernels of the motion model class ``cls``, its number of state components and its
+    number of noise inputs (compile-time constants: the matrix loops unroll), built once per
+    class.
+
+    Each copy is an ``njit`` kernel named after the class, a digest of the scalar kernels'
+    code and the two sizes, so numba caches one entry per model and a changed model kernel
+    (even one defined in another file, which numba's cache check does not read) compiles
+    afresh."""
+    k = cls.__dict__["kernels"]
+    states = len(cls.state_names)
+    tag = f"{cls.__name__}_{_digest(k)}_{states}"
+    return (
+        _bind(
+            predict_kernel,
+            f"{tag}_{inputs}",
+            _speed=k.speed,
+            _transition=k.transition,
+            _STATES=states,
+            _INPUTS=inputs,
+        ),
+        _bind(update_kernel, tag, _measurement=k.measurement, _STATES=states),
+    )
+
+
+def _bind(func, tag: str, **kernels):
+    """``func`` with the module globals ``kernels`` replaced, as an ``njit`` kernel named
+    ``{func}_{tag}`` (a copy with its own globals, not a closure: numba caches it by name)."""
+    env = dict(func.__globals__, **kernels)
+    copy = types.FunctionType(func.__code__, env, func.__name__, func.__defaults__)
+    copy.__qualname__ = f"{func.__qualname__}_{tag}"
+    copy.__module__ = func.__module__
+    copy.__doc__ = func.__doc__
+    return njit(boundscheck=False)(copy)
+
+
+def _digest(funcs) -> str:
+    """12 hex digits over the code of ``funcs`` and of what they read from their module
+    globals (numbers, arrays, and the functions they call, recursively): everything numba
+    compiles into a caller."""
+    h = hashlib.sha256()
+    todo, seen = list(funcs), set()
+    while todo:
+        func = todo.pop()
+        func = getattr(func, "py_func", func)  # an easypoly or numba njit kernel
+        if id(func) in seen:
+            continue
+        seen.add(id(func))
+        code = func.__code__
+        h.update(_code_bytes(code))
+        for name in code.co_names:
+            value = func.__globals__.get(name)
+            if isinstance(value, (bool, int, float, complex, str, tuple)):
+                h.update(f"{name}={value!r}".encode())
+            elif isinstance(value, np.ndarray):
+                h.update(name.encode() + value.tobytes())
+            elif hasattr(getattr(value, "py_func", value), "__code__"):
+                todo.append(value)
+    return h.hexdigest()[:12]
+
+
+def _code_bytes(code: types.CodeType) -> bytes:
+    """The bytecode, names and constants (nested code included) of ``code``."""
+    consts = [
+        _code_bytes(c) if isinstance(c, types.CodeType) else repr(c).encode()
+        for c in code.co_consts
+    ]
+    return b"|".join([code.co_code, repr(code.co_names).encode(), *consts])
+
+
+def _unbound(*args):
+    raise TypeError("a generic kernel runs only bound to a model's kernels (specialised)")
+
+
+# the model's scalar kernels, state size and number of noise inputs, bound per model by
+# ``specialised``
+_speed = _transition = _measurement = _unbound
+_STATES = _INPUTS = 0
 _TWO_PI = 2.0 * math.pi
-
-
-def kernel_spec(model) -> tuple[int, np.ndarray, np.ndarray, float, float, float]:
-    """``(code, var (3,), qdiag (S,) or (0,), rear_distance_per_length, max_slip,
-    cog_offset_per_length)`` of a motion model; ``var`` is its
-    :meth:`~easypoly.motion.base.MotionModel.input_variances`, zero-padded; ``qdiag`` its fixed
-    Q diagonal (empty when Q comes from the inputs); max_slip inf when unclipped."""
-    name = model.name
-    if name not in KERNEL_MODELS:
-        raise ValueError(f"no kernel for motion model {name!r}")
-    code = KERNEL_MODELS.index(name)
-    inputs = model.input_variances()
-    var = np.zeros(3)
-    var[: inputs.size] = inputs
-    qdiag = model.fixed_variances("q")
-    qdiag = np.zeros(0) if qdiag is None else qdiag
-    if name == "bicycle":
-        max_slip = np.inf if model.max_slip is None else model.max_slip
-        return code, var, qdiag, model.rear_per_length, max_slip, model.cog_per_length
-    return code, var, qdiag, 0.0, 0.0, 0.0
 
 
 def adapt_array(
@@ -94,147 +149,27 @@ def _wrap(angle):
     return (angle + math.pi) % _TWO_PI - math.pi
 
 
-@njit(boundscheck=False)
-def predict_kernel(
-    kind, var, qdiag, lr_per_length, max_slip, x, P, dt, q_scale, length, adapt, xo, Po, qo
-):
-    """Predict N tracks in place into ``xo`` (N, S), ``Po`` (N, S, S), ``qo`` (N,) q scales."""
-    n, S = x.shape
+def predict_kernel(x, P, dt, q_scale, length, params, var, qdiag, yaw, adapt, xo, Po, qo):
+    """Predict N tracks into ``xo`` (N, S), ``Po`` (N, S, S), ``qo`` (N,) q scales; ``yaw``
+    the heading's state index. Runs bound to a model (:func:`specialised`)."""
+    n = x.shape[0]
+    S = _STATES  # = x.shape[1] (the caller checks)
     F = np.zeros((S, S))
-    G = np.zeros((S, 3))
+    G = np.zeros((S, _INPUTS))
     FP = np.zeros((S, S))
-    yaw = 6 if kind == 1 else 4
     fixed_q = qdiag.shape[0] > 0
     for i in range(n):
-        T = dt[i]
         # adaptive process noise from the speed of the state before prediction
-        if kind <= 1:
-            sp = math.sqrt(x[i, 2] * x[i, 2] + x[i, 3] * x[i, 3])
-        else:
-            sp = abs(x[i, 2])
-        qs = _adapted(q_scale[i], sp, adapt)
+        qs = _adapted(q_scale[i], _speed(x, i), adapt)
         qo[i] = qs
         for r in range(S):
             xo[i, r] = x[i, r]
             for c in range(S):
                 F[r, c] = 1.0 if r == c else 0.0
-            for c in range(3):
+            for c in range(_INPUTS):
                 G[r, c] = 0.0
-        T2 = 0.5 * T * T
-        T3 = T * T * T / 6.0
-        if kind == 0:
-            xo[i, 0] = x[i, 0] + x[i, 2] * T
-            xo[i, 1] = x[i, 1] + x[i, 3] * T
-            F[0, 2] = T
-            F[1, 3] = T
-            G[0, 0] = T2
-            G[2, 0] = T
-            G[1, 1] = T2
-            G[3, 1] = T
-            G[4, 2] = T
-        elif kind == 1:
-            xo[i, 0] = x[i, 0] + x[i, 2] * T + x[i, 4] * T2
-            xo[i, 1] = x[i, 1] + x[i, 3] * T + x[i, 5] * T2
-            xo[i, 2] = x[i, 2] + x[i, 4] * T
-            xo[i, 3] = x[i, 3] + x[i, 5] * T
-            F[0, 2] = T
-            F[1, 3] = T
-            F[2, 4] = T
-            F[3, 5] = T
-            F[0, 4] = T2
-            F[1, 5] = T2
-            G[0, 0] = T3
-            G[2, 0] = T2
-            G[4, 0] = T
-            G[1, 1] = T3
-            G[3, 1] = T2
-            G[5, 1] = T
-            G[6, 2] = T
-        else:
-            v = x[i, 2]
-            a = x[i, 3]
-            th = x[i, 4]
-            b = x[i, 5]
-            inside = 1.0
-            s = 0.0
-            k = 0.0
-            dk = 0.0
-            if kind == 2:
-                u = b * T
-            else:
-                lr = max(lr_per_length * length[i], MIN_REAR_DISTANCE)
-                if abs(b) >= max_slip:
-                    inside = 0.0
-                    b = min(max(b, -max_slip), max_slip)
-                    xo[i, 5] = b
-                s = v * T + a * T2
-                k = math.sin(b) / lr
-                dk = math.cos(b) / lr
-                u = k * s
-            # arc integrals G_n(u) = int_0^1 t^n e^{iut} dt, n = 0, 1, 2
-            if abs(u) < 0.5:
-                g0 = 0j
-                g1 = 0j
-                g2 = 0j
-                term = 1.0 + 0j
-                for m in range(14):
-                    g0 += term / (m + 1)
-                    g1 += term / (m + 2)
-                    g2 += term / (m + 3)
-                    term = term * (1j * u) / (m + 1)
-            else:
-                iu = 1j * u
-                eu = complex(math.cos(u), math.sin(u))
-                g0 = (eu - 1.0) / iu
-                g1 = (eu - g0) / iu
-                g2 = (eu - 2.0 * g1) / iu
-            if kind == 2:
-                e = complex(math.cos(th), math.sin(th))
-                D = e * (v * T * g0 + a * T * T * g1)
-                d0 = e * T * g0
-                d1 = e * T * T * g1
-                d3 = 1j * e * T * T * (v * g1 + a * T * g2)
-                F[4, 5] = T
-                G[0, 1] = -e.imag * v * T3
-                G[1, 1] = e.real * v * T3
-                G[4, 1] = T2
-            else:
-                e = complex(math.cos(th + b), math.sin(th + b))
-                D = e * s * g0
-                end = e * complex(math.cos(u), math.sin(u))
-                d0 = end * T
-                d1 = end * T2
-                d3 = 1j * D + 1j * e * s * s * g1 * dk
-                F[4, 2] = k * T
-                F[4, 3] = k * T2
-                F[4, 5] = s * dk
-                G[0, 1] = -e.imag * v * T2
-                G[1, 1] = e.real * v * T2
-                G[4, 1] = s * dk * (0.5 * T)
-                G[4, 2] = T
-            # shared by CTRA and Bicycle: heading, jerk column of G (position, speed, acceleration)
-            d2 = 1j * D
-            xo[i, 4] = th + u
-            G[0, 0] = e.real * T3
-            G[1, 0] = e.imag * T3
-            G[2, 0] = T2
-            G[3, 0] = T
-            G[5, 1] = T
-            xo[i, 0] = x[i, 0] + D.real
-            xo[i, 1] = x[i, 1] + D.imag
-            xo[i, 2] = v + a * T
-            F[0, 2] = d0.real
-            F[1, 2] = d0.imag
-            F[0, 3] = d1.real
-            F[1, 3] = d1.imag
-            F[0, 4] = d2.real
-            F[1, 4] = d2.imag
-            F[0, 5] = d3.real
-            F[1, 5] = d3.imag
-            F[2, 3] = T
-            if inside == 0.0:
-                for r in range(S):
-                    F[r, 5] = 0.0
+        L = length[i] if length.shape[0] > 0 else math.nan
+        _transition(x, i, dt[i], L, params, xo, F, G)
         xo[i, yaw] = _wrap(xo[i, yaw])
         # P' = F P F^T + qs Q, Q = G diag(var) G^T or diag(qdiag); symmetrised
         for r in range(S):
@@ -253,7 +188,7 @@ def predict_kernel(
                     if r == c:
                         q = qdiag[r]
                 else:
-                    for m in range(3):
+                    for m in range(_INPUTS):
                         q += G[r, m] * var[m] * G[c, m]
                 Po[i, r, c] = acc + qs * q
         for r in range(S):
@@ -261,16 +196,17 @@ def predict_kernel(
                 Po[i, r, c] = Po[i, c, r]
 
 
-@njit(boundscheck=False)
 def update_kernel(
-    kind, meas_vel, cog, x, P, z, R, weight, r_scale, flip, adapt, length, xo, Po, ro, rso
+    x, P, z, R, weight, r_scale, length, params, yaw, yaw_meas, flip, adapt, xo, Po, ro, rso
 ):
     """Update N tracks into ``xo``, ``Po``, residuals ``ro`` (N, M) and r scales ``rso`` (N,).
 
-    ``R`` is (1, M, M) (shared) or (N, M, M); ``weight`` (N,) detection confidences; ``cog``
-    the Bicycle's CoG offset per metre of ``length`` (N,) (0: the state is the box centre).
+    ``R`` is (1, M, M) (shared) or (N, M, M); ``weight`` (N,) detection confidences; ``yaw``,
+    ``yaw_meas`` the heading's index in the state and in the measurement; ``flip``: correct
+    measured headings off by more than pi/2. Runs bound to a model (:func:`specialised`).
     """
-    n, S = x.shape
+    n = x.shape[0]
+    S = _STATES  # = x.shape[1] (the caller checks)
     M = z.shape[1]
     H = np.zeros((M, S))
     hx = np.zeros(M)
@@ -283,53 +219,18 @@ def update_kernel(
     AP = np.zeros((S, S))
     KR = np.zeros((S, M))
     Re = np.zeros((M, M))
-    yaw = 6 if kind == 1 else 4
     for i in range(n):
         for r in range(M):
             for c in range(S):
                 H[r, c] = 0.0
-        # h(x) and H
-        H[0, 0] = 1.0
-        H[1, 1] = 1.0
-        hx[0] = x[i, 0]
-        hx[1] = x[i, 1]
-        H[M - 1, yaw] = 1.0
-        hx[M - 1] = x[i, yaw]
-        if meas_vel:
-            if kind <= 1:
-                H[2, 2] = 1.0
-                H[3, 3] = 1.0
-                hx[2] = x[i, 2]
-                hx[3] = x[i, 3]
-            else:
-                course = x[i, 4] + (x[i, 5] if kind == 3 else 0.0)
-                cc = math.cos(course)
-                sc = math.sin(course)
-                v = x[i, 2]
-                hx[2] = v * cc
-                hx[3] = v * sc
-                H[2, 2] = cc
-                H[3, 2] = sc
-                H[2, 4] = -v * sc
-                H[3, 4] = v * cc
-                if kind == 3:
-                    H[2, 5] = -v * sc
-                    H[3, 5] = v * cc
-        if cog != 0.0:  # the box centre lies cog * length behind the CoG
-            d = cog * length[i]
-            cy = math.cos(x[i, 4])
-            sy = math.sin(x[i, 4])
-            hx[0] -= d * cy
-            hx[1] -= d * sy
-            H[0, 4] = d * sy
-            H[1, 4] = -d * cy
+        _measurement(x, i, length[i] if length.shape[0] > 0 else math.nan, params, hx, H)
         # residual, heading wrapped (and flip-corrected)
         for r in range(M):
             ro[i, r] = z[i, r] - hx[r]
-        ry = _wrap(ro[i, M - 1])
+        ry = _wrap(ro[i, yaw_meas])
         if flip and abs(ry) > 0.5 * math.pi:
             ry = ry - math.copysign(math.pi, ry)
-        ro[i, M - 1] = ry
+        ro[i, yaw_meas] = ry
         # adaptive measurement noise from the residual norm
         nrm = 0.0
         for r in range(M):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -87,10 +87,10 @@ class TrackFilter:
     ``flip_heading``: correct measured headings that are off by more than pi/2 by pi;
     ``use_numba``: run the fused kernels of :mod:`easypoly.filters._kernels` (one call per
     group and step) instead of the vectorised numpy path; None = when numba is available.
-    Both give the same results (to rounding). The kernels implement the built-in CV, CA,
-    CTRA and Bicycle classes only: other models (CVBox, a subclass, a user's registered
-    model) take the numpy path. Methods are pure: they return new arrays
-    (scales included).
+    Both give the same results (to rounding). The kernels run the models whose class sets
+    scalar kernels (:class:`easypoly.motion.Kernels`: the built-in CV, CA, CTRA and Bicycle,
+    or a user's); the others (CVBox, a subclass that sets none, a user's model without them)
+    take the numpy path. Methods are pure: they return new arrays (scales included).
     """
 
     model: MotionModel
@@ -113,22 +113,31 @@ class TrackFilter:
                 _note_numpy_path(type(self.model))
             object.__setattr__(self, "_spec", None)
             return
-        kind, var, qdiag, lr, max_slip, cog = _kernels.kernel_spec(self.model)
+        model = self.model
+        var = np.ascontiguousarray(model.input_variances(), dtype=np.float64)
+        qdiag = model.fixed_variances("q")
         an = self.adaptive if self.adaptive is not None else AdaptiveNoise()
         on = self.adaptive is not None
         lim = (an.scale_min, an.scale_max)
         spec = (
-            kind,
+            *_kernels.specialised(type(model), var.shape[0]),
             var,
-            qdiag,
-            lr,
-            max_slip,
-            cog,
+            np.zeros(0) if qdiag is None else qdiag,
+            np.ascontiguousarray(model.kernel_params(), dtype=np.float64),
+            model.needs_length("predict"),
+            model.needs_length("update"),
+            model.yaw_index,
+            model.yaw_meas_index,
             _kernels.adapt_array(on, an.q_decrease, an.q_increase, an.q_low, an.q_high, *lim),
             _kernels.adapt_array(on, an.r_decrease, an.r_increase, an.r_low, an.r_high, *lim),
-            self.model.R[None],
+            model.R[None],
         )
         object.__setattr__(self, "_spec", spec)
+
+    def __reduce__(self):
+        """Pickles by the fields (the bound kernels are rebuilt)."""
+        kwargs = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        return functools.partial(type(self), **kwargs), ()
 
     def _kernels_on(self) -> bool:
         if self._spec is None:  # a model without a kernel
@@ -192,28 +201,37 @@ class TrackFilter:
         return self.weight_floor + (1.0 - self.weight_floor) * score
 
     def _predict_kernel(self, x, P, dt, q_scale, length):
-        kind, var, qdiag, lr, max_slip, _, adapt_q, _, _ = self._spec
-        S = self.model.state_dim
+        kernel, _, var, qdiag, params, needs_length, _, yaw, _, adapt_q, _, _ = self._spec
+        model = self.model
+        S = model.state_dim
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.shape[0]
         P = np.ascontiguousarray(P, dtype=np.float64)
         q_scale = np.ascontiguousarray(q_scale, dtype=np.float64)
-        _check_shapes(self.model.name, x=(x, (n, S)), P=(P, (n, S, S)), q_scale=(q_scale, (n,)))
-        if kind == 3:
-            if length is None:
-                raise ValueError("the Bicycle model needs the box length (length=...)")
-            length = as_dt(length, n)
-        else:
-            length = _EMPTY
+        _check_shapes(model.name, x=(x, (n, S)), P=(P, (n, S, S)), q_scale=(q_scale, (n,)))
+        length = _lengths(model, length, n) if needs_length else _EMPTY
         xo, Po, qo = np.empty_like(x), np.empty_like(P), np.empty(n)
-        _kernels.predict_kernel(
-            kind, var, qdiag, lr, max_slip, x, P, as_dt(dt, n), q_scale, length, adapt_q, xo, Po, qo
+        kernel(
+            x,
+            P,
+            as_dt(dt, n),
+            q_scale,
+            length,
+            params,
+            var,
+            qdiag,
+            yaw,
+            adapt_q,
+            xo,
+            Po,
+            qo,
         )
         return xo, Po, qo
 
     def _update_kernel(self, x, P, z, score, r_scale, R, length):
-        kind, _, _, _, _, cog, _, adapt_r, R0 = self._spec
-        S, M = self.model.state_dim, self.model.meas_dim
+        _, kernel, _, _, params, _, needs_length, yaw, yaw_meas, _, adapt_r, R0 = self._spec
+        model = self.model
+        S, M = model.state_dim, model.meas_dim
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.shape[0]
         P = np.ascontiguousarray(P, dtype=np.float64)
@@ -227,7 +245,7 @@ class TrackFilter:
         w = self._weight(score)
         w = np.ones(n) if w is None else np.ascontiguousarray(w)
         _check_shapes(
-            self.model.name,
+            model.name,
             x=(x, (n, S)),
             P=(P, (n, S, S)),
             z=(z, (n, M)),
@@ -236,25 +254,20 @@ class TrackFilter:
             R=(R, (R.shape[0] if R.shape[0] in (1, n) else n, M, M)),
         )
         xo, Po, ro, rso = np.empty_like(x), np.empty_like(P), np.empty((n, M)), np.empty(n)
-        if cog != 0.0:
-            if length is None:
-                raise ValueError("the Bicycle model needs the box length (length=...)")
-            length = as_dt(length, n)
-        else:
-            length = _EMPTY
-        _kernels.update_kernel(
-            kind,
-            self.model.measure_velocity,
-            cog,
+        length = _lengths(model, length, n) if needs_length else _EMPTY
+        kernel(
             x,
             P,
             z,
             R,
             w,
             r_scale,
+            length,
+            params,
+            yaw,
+            yaw_meas,
             self.flip_heading,
             adapt_r,
-            length,
             xo,
             Po,
             ro,
@@ -285,6 +298,13 @@ def warm_up() -> None:
     x, P, q, r = tf.init(np.zeros((1, 7)), np.zeros((1, 2)))
     x, P, q = tf.predict(x, P, 0.5, q)
     tf.update(x, P, tf.model.h(x), np.ones(1), r)
+
+
+def _lengths(model: MotionModel, length, n: int) -> np.ndarray:
+    """(N,) box lengths for a kernel that reads them."""
+    if length is None:
+        raise ValueError(f"the {type(model).__name__} model needs the box length (length=...)")
+    return as_dt(length, n)
 
 
 def _check_shapes(model: str, **arrays: tuple[np.ndarray, tuple[int, ...]]) -> None:

@@ -5,13 +5,15 @@ Each model is a frozen dataclass of its noise and geometry parameters with the m
 ``init_state``, ``center``, ``yaw``, ``velocity`` (real vx, vy in m/s) and ``speed``; see
 :mod:`easypoly.motion.base` for the shared conventions. ``make_model(name, **params)``
 builds one by registered name; :func:`register_motion_model` adds a user's model (see
-``docs/extending.md``).
+``docs/extending.md``). A model class's :class:`Kernels` (numba scalar kernels, compiled
+with :func:`njit`) put its tracks on the filters' numba path.
 """
 
 from __future__ import annotations
 
+from easypoly._numba import njit
 from easypoly.errors import InputError
-from easypoly.motion.base import MotionModel, arc_integrals
+from easypoly.motion.base import Kernels, MotionModel, arc_integrals
 from easypoly.motion.linear import CA, CV, CVBox
 from easypoly.motion.nonlinear import CTRA, Bicycle
 
@@ -22,9 +24,11 @@ __all__ = [
     "CVBox",
     "MOTION_MODELS",
     "Bicycle",
+    "Kernels",
     "MotionModel",
     "arc_integrals",
     "make_model",
+    "njit",
     "register_motion_model",
 ]
 
@@ -40,8 +44,8 @@ MOTION_MODELS: dict[str, type[MotionModel]] = {
 def register_motion_model(name: str, cls: type[MotionModel]) -> type[MotionModel]:
     """Add the :class:`MotionModel` subclass ``cls`` to :data:`MOTION_MODELS` under ``name``
     (lower case; a name can be registered once); the config then accepts it as
-    ``motion.model``. A user model runs on the numpy path of the filters (the numba kernels
-    implement the built-in models only). Returns ``cls``."""
+    ``motion.model``. A user model runs on the filters' numba path when its class sets
+    :class:`Kernels`, else on numpy. Returns ``cls``."""
     if not (isinstance(cls, type) and issubclass(cls, MotionModel)):
         raise TypeError(f"motion model {name!r} must be a MotionModel subclass, got {cls!r}")
     if name != name.lower():

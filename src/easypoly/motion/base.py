@@ -17,19 +17,32 @@ Every model is batched over N tracks. Conventions shared by all models:
   give one variance per *kind* of state (:data:`STATE_KINDS`: position, velocity or speed,
   acceleration, heading, turn = yaw rate or slip), and each model places them on its own
   state (``state_kinds``), so a class keeps its noise when its motion model changes.
+* Fast path: a model class may carry numba scalar kernels (:class:`Kernels`, one track per
+  call) that the generic kernels of :mod:`easypoly.filters._kernels` run; the batched numpy
+  methods stay the reference.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from math import factorial
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from easypoly._numba import njit
 from easypoly.boxes import wrap_angle
 
-__all__ = ["STATE_KINDS", "MotionModel", "arc_integrals", "as_dt", "white_input_noise"]
+__all__ = [
+    "STATE_KINDS",
+    "Kernels",
+    "MotionModel",
+    "arc_integrals",
+    "as_dt",
+    "scalar_arc_integrals",
+    "white_input_noise",
+]
 
 #: Kinds of state component that fixed noise is given for: position (m), velocity or speed
 #: (m/s), acceleration (m/s^2), heading (rad), turn (yaw rate rad/s, or slip angle rad), size
@@ -40,7 +53,7 @@ STATE_KINDS: tuple[str, ...] = ("pos", "vel", "acc", "yaw", "turn", "size")
 _SERIES_TERMS = 14
 _SERIES_POWERS = np.arange(_SERIES_TERMS)
 _SERIES_COEF = np.array(
-    [[1j**k / (factorial(k) * (k + n + 1)) for n in range(3)] for k in range(_SERIES_TERMS)]
+    [[1j**k / (math.factorial(k) * (k + n + 1)) for n in range(3)] for k in range(_SERIES_TERMS)]
 )
 # Below this |u| the closed forms lose digits to cancellation; the series is exact to ~1e-15.
 _SERIES_BELOW = 0.5
@@ -83,6 +96,52 @@ def arc_integrals(u: np.ndarray) -> np.ndarray:
     return np.where(small[:, None], series, np.stack([g0, g1, g2], axis=-1))
 
 
+@njit(inline="always")
+def scalar_arc_integrals(u):
+    """``(G_0, G_1, G_2)`` (complex) of :func:`arc_integrals` at one real ``u``: the kernels'
+    version."""
+    if abs(u) < _SERIES_BELOW:
+        g0 = 0j
+        g1 = 0j
+        g2 = 0j
+        term = 1.0 + 0j
+        for m in range(_SERIES_TERMS):
+            g0 += term / (m + 1)
+            g1 += term / (m + 2)
+            g2 += term / (m + 3)
+            term = term * (1j * u) / (m + 1)
+    else:
+        iu = 1j * u
+        eu = complex(math.cos(u), math.sin(u))
+        g0 = (eu - 1.0) / iu
+        g1 = (eu - g0) / iu
+        g2 = (eu - 2.0 * g1) / iu
+    return g0, g1, g2
+
+
+class Kernels(NamedTuple):
+    """A motion model's scalar kernels: functions compiled with ``njit`` (easypoly's lazy one,
+    :func:`easypoly.motion.njit`, or numba's; ``inline="always"`` spares a call per track)
+    that the filters' generic predict and update kernels call for one track at a time.
+    ``x`` (N, S) is the filter group's state and ``i`` the track's row, ``params`` the
+    model's :meth:`~MotionModel.kernel_params`, ``length`` the track's box length in metres
+    (NaN unless :meth:`~MotionModel.needs_length`).
+
+    * ``speed(x, i) -> float``: ground speed (m/s), as :meth:`~MotionModel.speed`.
+    * ``transition(x, i, T, length, params, xo, F, G)``: a step of ``T`` seconds; writes
+      ``f(x)`` into row ``i`` of ``xo`` (N, S), which arrives as a copy of ``x`` (the heading
+      need not be wrapped: the filter wraps it), the Jacobian into ``F`` (S, S), which
+      arrives as the identity, and the noise gain into ``G`` (S, I), which arrives as zeros
+      (I = ``input_variances().size``; Q = G diag(input_variances) G^T).
+    * ``measurement(x, i, length, params, hx, H)``: writes ``h(x)`` into ``hx`` (M,) and its
+      Jacobian into ``H`` (M, S), which arrives as zeros.
+    """
+
+    speed: Callable
+    transition: Callable
+    measurement: Callable
+
+
 @dataclass(frozen=True)
 class MotionModel:
     """Base of the batched motion models (physics only; the filters live in easypoly.filters).
@@ -96,7 +155,9 @@ class MotionModel:
     Subclasses are frozen dataclasses adding their noise parameters; they define the class
     attributes ``name``, ``state_names``, ``linear`` and ``yaw_index``, and the methods
     ``f_and_F``, ``h_and_H``, ``_kinematic_Q``, ``input_variances``, ``velocity`` and
-    ``_box_state`` / ``_init_std``.
+    ``_box_state`` / ``_init_std``. A class that sets ``kernels`` (:class:`Kernels`) in its own
+    body runs on the filters' numba fast path; the others, subclasses of a model with kernels
+    included (they may change its formulas), run on numpy.
     """
 
     name: ClassVar[str]
@@ -107,6 +168,8 @@ class MotionModel:
     yaw_index: ClassVar[int]
     #: the model filters the box's z, w, l, h (``box_size``); else the size filter keeps them
     filters_box: ClassVar[bool] = False
+    #: scalar kernels of the fast path (used only where the class itself sets them)
+    kernels: ClassVar[Kernels | None] = None
 
     measure_velocity: bool = True
     pos_std: float = 0.5
@@ -151,6 +214,14 @@ class MotionModel:
             return None
         kinds = dict(value)
         return np.array([kinds[k] for k in (self.meas_kinds if name == "r" else self.state_kinds)])
+
+    def kernel_params(self) -> np.ndarray:
+        """(P,) float parameters that the :attr:`kernels` read (none by default)."""
+        return np.zeros(0)
+
+    def needs_length(self, step: str) -> bool:
+        """Whether the ``"predict"`` (f) or ``"update"`` (h) step reads the box length."""
+        return False
 
     # ------------------------------------------------------------------ dimensions
     @property

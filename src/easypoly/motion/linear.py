@@ -3,16 +3,19 @@
 For a linear model ``F(dt) = sum_p dt^p F_p`` and the noise gain ``G(dt) = sum_p dt^p G_p``
 are polynomials in dt with constant matrix coefficients, so a batch costs a few tensordots.
 The process noise is ``Q = G diag(sigma^2) G^T`` (piecewise-constant white noise inputs).
+CV and CA also carry the scalar kernels of the filters' numba path (:class:`~.base.Kernels`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from easypoly._numba import njit
 from easypoly.boxes import wrap_angle
-from easypoly.motion.base import MotionModel, as_dt, white_input_noise
+from easypoly.motion.base import Kernels, MotionModel, as_dt, white_input_noise
 
 __all__ = ["CA", "CV", "CVBox"]
 
@@ -50,6 +53,69 @@ class _LinearModel(MotionModel):
 
     def velocity(self, x):
         return np.asarray(x)[:, 2:4]
+
+
+@njit(inline="always")
+def _planar_speed(x, i):
+    """Ground speed (m/s) of track ``i`` of states (N, S) with vx, vy at 2, 3."""
+    return math.sqrt(x[i, 2] * x[i, 2] + x[i, 3] * x[i, 3])
+
+
+@njit(inline="always")
+def _linear_measurement(x, i, length, params, hx, H):
+    """``h(x)``, ``H`` of CV and CA (heading last in the state): ``[x, y, (vx, vy,) yaw]``."""
+    M = hx.shape[0]
+    yaw = x.shape[1] - 1
+    H[0, 0] = 1.0
+    H[1, 1] = 1.0
+    hx[0] = x[i, 0]
+    hx[1] = x[i, 1]
+    H[M - 1, yaw] = 1.0
+    hx[M - 1] = x[i, yaw]
+    if M == 5:
+        H[2, 2] = 1.0
+        H[3, 3] = 1.0
+        hx[2] = x[i, 2]
+        hx[3] = x[i, 3]
+
+
+@njit(inline="always")
+def _cv_transition(x, i, T, length, params, xo, F, G):
+    """CV's step of ``T`` s (see :class:`~.base.Kernels`); inputs ax, ay, yaw rate."""
+    T2 = 0.5 * T * T
+    xo[i, 0] = x[i, 0] + x[i, 2] * T
+    xo[i, 1] = x[i, 1] + x[i, 3] * T
+    F[0, 2] = T
+    F[1, 3] = T
+    G[0, 0] = T2
+    G[2, 0] = T
+    G[1, 1] = T2
+    G[3, 1] = T
+    G[4, 2] = T
+
+
+@njit(inline="always")
+def _ca_transition(x, i, T, length, params, xo, F, G):
+    """CA's step of ``T`` s (see :class:`~.base.Kernels`); inputs jerk x, jerk y, yaw rate."""
+    T2 = 0.5 * T * T
+    T3 = T * T * T / 6.0
+    xo[i, 0] = x[i, 0] + x[i, 2] * T + x[i, 4] * T2
+    xo[i, 1] = x[i, 1] + x[i, 3] * T + x[i, 5] * T2
+    xo[i, 2] = x[i, 2] + x[i, 4] * T
+    xo[i, 3] = x[i, 3] + x[i, 5] * T
+    F[0, 2] = T
+    F[1, 3] = T
+    F[2, 4] = T
+    F[3, 5] = T
+    F[0, 4] = T2
+    F[1, 5] = T2
+    G[0, 0] = T3
+    G[2, 0] = T2
+    G[4, 0] = T
+    G[1, 1] = T3
+    G[3, 1] = T2
+    G[5, 1] = T
+    G[6, 2] = T
 
 
 def _cv_coefficients() -> tuple[np.ndarray, np.ndarray]:
@@ -98,6 +164,7 @@ class CV(_LinearModel):
     state_names = ("x", "y", "vx", "vy", "yaw")
     state_kinds = ("pos", "pos", "vel", "vel", "yaw")
     yaw_index = 4
+    kernels = Kernels(_planar_speed, _cv_transition, _linear_measurement)
     _F_COEF = _CV_F
     _G_COEF = _CV_G
 
@@ -129,6 +196,7 @@ class CA(_LinearModel):
     state_names = ("x", "y", "vx", "vy", "ax", "ay", "yaw")
     state_kinds = ("pos", "pos", "vel", "vel", "acc", "acc", "yaw")
     yaw_index = 6
+    kernels = Kernels(_planar_speed, _ca_transition, _linear_measurement)
     _F_COEF = _CA_F
     _G_COEF = _CA_G
 

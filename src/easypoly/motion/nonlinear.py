@@ -3,17 +3,27 @@
 Both integrate their motion exactly over dt with the arc integrals of
 :func:`easypoly.motion.base.arc_integrals`, so there is no division by the turn rate
 (CTRA) or by the slip angle (Bicycle) and the straight-line limit is smooth. Positions are
-handled as complex numbers ``x + i y`` internally.
+handled as complex numbers ``x + i y`` internally. Both also carry the scalar kernels of the
+filters' numba path (:class:`~.base.Kernels`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from easypoly._numba import njit
 from easypoly.boxes import wrap_angle
-from easypoly.motion.base import MotionModel, arc_integrals, as_dt, white_input_noise
+from easypoly.motion.base import (
+    Kernels,
+    MotionModel,
+    arc_integrals,
+    as_dt,
+    scalar_arc_integrals,
+    white_input_noise,
+)
 
 __all__ = ["CTRA", "MIN_REAR_DISTANCE", "Bicycle"]
 
@@ -46,6 +56,146 @@ def _jerk_gain(e: np.ndarray, T: np.ndarray, inputs: int) -> np.ndarray:
     pj = e * (T**3 / 6.0)
     G[:, 0, 0], G[:, 1, 0], G[:, 2, 0], G[:, 3, 0] = pj.real, pj.imag, T * T / 2.0, T
     return G
+
+
+@njit(inline="always")
+def _heading_speed(x, i):
+    """Ground speed (m/s) of track ``i`` of states (N, S) with the signed speed at 2."""
+    return abs(x[i, 2])
+
+
+@njit(inline="always")
+def _turn_step(x, i, T, u, D, d0, d1, d3, e, xo, F, G):
+    """Shared end of a CTRA / Bicycle kernel step of ``T`` s (as :func:`_step` and
+    :func:`_jerk_gain`): the position moved by the complex ``D``, the speed by ``a T``, the
+    heading turned by ``u``; F's position rows from dD / d(v, a, state 5) = ``d0, d1, d3``
+    (dD / dyaw = i D); G's jerk column along the unit complex ``e`` and input 1 on state 5."""
+    T2 = 0.5 * T * T
+    T3 = T * T * T / 6.0
+    d2 = 1j * D
+    xo[i, 4] = x[i, 4] + u
+    G[0, 0] = e.real * T3
+    G[1, 0] = e.imag * T3
+    G[2, 0] = T2
+    G[3, 0] = T
+    G[5, 1] = T
+    xo[i, 0] = x[i, 0] + D.real
+    xo[i, 1] = x[i, 1] + D.imag
+    xo[i, 2] = x[i, 2] + x[i, 3] * T
+    F[0, 2] = d0.real
+    F[1, 2] = d0.imag
+    F[0, 3] = d1.real
+    F[1, 3] = d1.imag
+    F[0, 4] = d2.real
+    F[1, 4] = d2.imag
+    F[0, 5] = d3.real
+    F[1, 5] = d3.imag
+    F[2, 3] = T
+
+
+@njit(inline="always")
+def _ctra_transition(x, i, T, length, params, xo, F, G):
+    """CTRA's step of ``T`` s (see :class:`~.base.Kernels`)."""
+    T2 = 0.5 * T * T
+    T3 = T * T * T / 6.0
+    v = x[i, 2]
+    a = x[i, 3]
+    th = x[i, 4]
+    u = x[i, 5] * T
+    g0, g1, g2 = scalar_arc_integrals(u)
+    e = complex(math.cos(th), math.sin(th))
+    D = e * (v * T * g0 + a * T * T * g1)
+    d3 = 1j * e * T * T * (v * g1 + a * T * g2)
+    F[4, 5] = T
+    G[0, 1] = -e.imag * v * T3
+    G[1, 1] = e.real * v * T3
+    G[4, 1] = T2
+    _turn_step(x, i, T, u, D, e * T * g0, e * T * T * g1, d3, e, xo, F, G)
+
+
+@njit(inline="always")
+def _bicycle_transition(x, i, T, length, params, xo, F, G):
+    """The Bicycle's step of ``T`` s (see :class:`~.base.Kernels`; ``params`` as
+    :meth:`Bicycle.kernel_params`)."""
+    T2 = 0.5 * T * T
+    v = x[i, 2]
+    a = x[i, 3]
+    th = x[i, 4]
+    b = x[i, 5]
+    lr = max(params[0] * length, MIN_REAR_DISTANCE)
+    max_slip = params[1]
+    clipped = abs(b) >= max_slip
+    if clipped:
+        b = min(max(b, -max_slip), max_slip)
+        xo[i, 5] = b
+    s = v * T + a * T2
+    k = math.sin(b) / lr
+    dk = math.cos(b) / lr
+    u = k * s
+    g0, g1, _ = scalar_arc_integrals(u)
+    e = complex(math.cos(th + b), math.sin(th + b))
+    D = e * s * g0
+    end = e * complex(math.cos(u), math.sin(u))
+    d3 = 1j * D + 1j * e * s * s * g1 * dk
+    F[4, 2] = k * T
+    F[4, 3] = k * T2
+    F[4, 5] = s * dk
+    G[0, 1] = -e.imag * v * T2
+    G[1, 1] = e.real * v * T2
+    G[4, 1] = s * dk * (0.5 * T)
+    G[4, 2] = T
+    _turn_step(x, i, T, u, D, end * T, end * T2, d3, e, xo, F, G)
+    if clipped:
+        for r in range(F.shape[0]):
+            F[r, 5] = 0.0
+
+
+@njit(inline="always")
+def _course_measurement(x, i, course, hx, H):
+    """``h(x)``, ``H`` of a state ``[x, y, v, a, yaw, *]`` whose velocity points along
+    ``course`` (rad), as :meth:`_ExtendedModel.h_and_H` without the slip column."""
+    M = hx.shape[0]
+    H[0, 0] = 1.0
+    H[1, 1] = 1.0
+    hx[0] = x[i, 0]
+    hx[1] = x[i, 1]
+    H[M - 1, 4] = 1.0
+    hx[M - 1] = x[i, 4]
+    if M == 5:
+        cc = math.cos(course)
+        sc = math.sin(course)
+        v = x[i, 2]
+        hx[2] = v * cc
+        hx[3] = v * sc
+        H[2, 2] = cc
+        H[3, 2] = sc
+        H[2, 4] = -v * sc
+        H[3, 4] = v * cc
+
+
+@njit(inline="always")
+def _ctra_measurement(x, i, length, params, hx, H):
+    """CTRA's ``h(x)``, ``H`` (see :class:`~.base.Kernels`)."""
+    _course_measurement(x, i, x[i, 4], hx, H)
+
+
+@njit(inline="always")
+def _bicycle_measurement(x, i, length, params, hx, H):
+    """The Bicycle's ``h(x)``, ``H`` (see :class:`~.base.Kernels`): the course includes the
+    slip and the box centre lies ``params[2] * length`` behind the CoG."""
+    _course_measurement(x, i, x[i, 4] + x[i, 5], hx, H)
+    if hx.shape[0] == 5:
+        H[2, 5] = H[2, 4]
+        H[3, 5] = H[3, 4]
+    cog = params[2]
+    if cog != 0.0:
+        d = cog * length
+        cy = math.cos(x[i, 4])
+        sy = math.sin(x[i, 4])
+        hx[0] -= d * cy
+        hx[1] -= d * sy
+        H[0, 4] = d * sy
+        H[1, 4] = -d * cy
 
 
 class _ExtendedModel(MotionModel):
@@ -118,6 +268,7 @@ class CTRA(_ExtendedModel):
     name = "ctra"
     state_names = ("x", "y", "v", "a", "yaw", "yaw_rate")
     state_kinds = ("pos", "pos", "vel", "acc", "yaw", "turn")
+    kernels = Kernels(_heading_speed, _ctra_transition, _ctra_measurement)
 
     def _course(self, x):
         return x[:, 4]
@@ -204,6 +355,7 @@ class Bicycle(_ExtendedModel):
     state_names = ("x", "y", "v", "a", "yaw", "slip")
     state_kinds = ("pos", "pos", "vel", "acc", "yaw", "turn")
     _course_has_slip = True
+    kernels = Kernels(_heading_speed, _bicycle_transition, _bicycle_measurement)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -226,6 +378,14 @@ class Bicycle(_ExtendedModel):
     def cog_per_length(self) -> float:
         """The CoG's offset ahead of the box centre per metre of box length (may be < 0)."""
         return (0.5 - self.rear_ratio) * self.wheelbase_ratio
+
+    def kernel_params(self) -> np.ndarray:
+        """``[l_r / l, max_slip (inf: unclipped), CoG offset / l]`` for the kernels."""
+        limit = np.inf if self.max_slip is None else self.max_slip
+        return np.array([self.rear_per_length, limit, self.cog_per_length])
+
+    def needs_length(self, step: str) -> bool:
+        return step == "predict" or self.cog_per_length != 0.0
 
     def _course(self, x):
         return x[:, 4] + x[:, 5]
