@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from easypoly.config import load_config
-from easypoly.pipeline.scene import SceneInput, assign_global_ids, run_scene
+from easypoly.classes import CLASS_ID
+from easypoly.pipeline.scene import (
+    SceneInput,
+    assign_global_ids,
+    run_scene,
+    warm_up,
+    warm_up_scene,
+)
 from easypoly.tracker import Tracker
 
 
@@ -61,3 +68,17 @@ def test_duplicate_tokens_and_bad_shapes_are_rejected(scenes):
         assign_global_ids([result, result])
     with pytest.raises(ValueError, match="sample tokens"):
         SceneInput("bad", ("a", "b"), np.zeros(3), scenes[0].frames[:2])
+
+
+@pytest.mark.parametrize("preset", ["easypoly", "fastpoly", "kitti"])
+def test_warm_up_scene_tracks_every_class(preset):
+    """The made-up warm-up scene gives tracks of every tracked class (so every stage and filter
+    group runs) and passes low-score boxes too; warm_up on it changes no later result."""
+    config = load_config(preset)
+    scene = warm_up_scene(config)
+    assert any((f.score < 0.05).any() for f in scene.frames)
+    result = run_scene(config, scene)
+    labels = set(np.concatenate([t.boxes.label for t in result.tracks]).tolist())
+    assert labels == {CLASS_ID[c] for c in config.classes}
+    assert warm_up(config) >= 0.0
+    assert same_tracks(run_scene(config, scene), result)

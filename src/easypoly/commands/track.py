@@ -10,6 +10,7 @@ import argparse
 import logging
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from easypoly.commands import config_help
 
@@ -107,13 +108,18 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config, overrides)
     log.info("config %s%s", args.config, f" with {len(overrides)} overrides" if overrides else "")
     compile_s = warm_up_io()  # numba's JIT compilation (or cache load): not the reading
-    start = time.perf_counter()
-    split = load_split(args.dataroot, args.version, args.split)
-    log.info("split %s: %d scenes, %d samples", split.name, len(split.scenes),
-             len(split.sample_tokens))  # fmt: skip
-    logits = config.preprocess.score_transform == "sigmoid"
-    detections = read_detections(args.detections, split, logit_scores=logits)
-    read_s = time.perf_counter() - start
+    # the tracker's kernels load on a thread while the detections are read (joined before any
+    # worker is forked); Ray's workers compile for themselves
+    with ThreadPoolExecutor(1, thread_name_prefix="warm-up") as pool:
+        warming = pool.submit(warm_up, config) if engine != "ray" else None
+        start = time.perf_counter()
+        split = load_split(args.dataroot, args.version, args.split)
+        log.info("split %s: %d scenes, %d samples", split.name, len(split.scenes),
+                 len(split.sample_tokens))  # fmt: skip
+        logits = config.preprocess.score_transform == "sigmoid"
+        detections = read_detections(args.detections, split, logit_scores=logits)
+        read_s = time.perf_counter() - start
+        compile_s += warming.result() if warming is not None else 0.0
     scenes = scene_inputs(split, detections)
     n_frames = sum(len(scene.frames) for scene in scenes)
     log.info("read %d detections in %.2f s", sum(map(len, detections.by_sample.values())), read_s)
@@ -122,8 +128,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"easypoly track: note: {note}", file=sys.stderr)
     if engine == "process" and workers == 1:
         engine = "serial"
-    if engine != "ray":  # Ray's workers compile for themselves
-        compile_s += warm_up(config, scenes[0] if scenes else None)
     log.info("numba warm-up (compilation or cache load) %.2f s; engine %s, %d workers",
              compile_s, engine, workers)  # fmt: skip
     start = time.perf_counter()

@@ -85,17 +85,48 @@ def run_scene(config: TrackerConfig | Mapping[str, Any], scene: SceneInput) -> S
     return SceneResult(scene.name, scene.sample_tokens, tracks, tracker.num_ids_issued)
 
 
+def warm_up_scene(config: TrackerConfig, frames: int = 10) -> SceneInput:
+    """A small made-up scene for :func:`warm_up` before any detection is read: per tracked
+    class, per frame, a moving box, a near-duplicate of it and a low-score box, so that every
+    stage of the tracker runs (0.5 s between frames)."""
+    from easypoly.classes import CLASS_ID
+
+    labels = np.repeat([CLASS_ID[c] for c in config.classes], 3)
+    n = labels.size
+    row = np.arange(n) // 3
+    offset = np.tile([0.0, 0.2, 6.0], n // 3)
+    score = np.tile([0.9, 0.8, 0.02], n // 3)
+    boxes = tuple(
+        Boxes.from_arrays(
+            center=np.c_[20.0 * row + offset + 0.5 * k, np.full(n, 5.0), np.zeros(n)],
+            size=np.tile([1.8, 4.2, 1.6], (n, 1)),
+            yaw=np.zeros(n),
+            velocity=np.tile([1.0, 0.0], (n, 1)),
+            score=score,
+            label=labels,
+        )
+        for k in range(frames)
+    )
+    tokens = tuple(f"warm-up-{k}" for k in range(frames))
+    return SceneInput("warm-up", tokens, 0.5 * np.arange(frames), boxes)
+
+
 def warm_up(
-    config: TrackerConfig | Mapping[str, Any], scene: SceneInput | None, frames: int = 10
+    config: TrackerConfig | Mapping[str, Any], scene: SceneInput | None = None, frames: int = 10
 ) -> float:
     """Compile (or load from numba's cache) the kernels that tracking with ``config`` runs, by
-    tracking the first ``frames`` frames of ``scene`` once and throwing the tracks away; the
-    seconds it took (0 without numba or a scene). Call it before timing the tracking, so that
-    compilation is not counted as tracking; process-pool workers forked afterwards inherit the
-    compiled kernels. Changes no result: :func:`run_scene` is pure."""
+    tracking the first ``frames`` frames of ``scene`` (None: :func:`warm_up_scene`) once and
+    throwing the tracks away; the seconds it took (0 without numba or frames). Call it before
+    timing the tracking, so that compilation is not counted as tracking; process-pool workers
+    forked afterwards inherit the compiled kernels. Changes no result: :func:`run_scene` is
+    pure; it may run in a thread beside other work (e.g. reading the detections)."""
     from easypoly import _numba
 
-    if scene is None or not _numba.enabled() or not scene.frames:
+    if not _numba.enabled():
+        return 0.0
+    config = as_config(config)
+    scene = warm_up_scene(config, frames) if scene is None else scene
+    if not scene.frames:
         return 0.0
     import time
 
