@@ -14,8 +14,9 @@ from __future__ import annotations
 from easypoly._numba import njit
 from easypoly.errors import InputError
 from easypoly.motion.base import Kernels, MotionModel, arc_integrals
+from easypoly.motion.bicycle import Bicycle
 from easypoly.motion.linear import CA, CV, CVBox
-from easypoly.motion.nonlinear import CTRA, Bicycle
+from easypoly.motion.nonlinear import CTRA
 
 __all__ = [
     "CA",
