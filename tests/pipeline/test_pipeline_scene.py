@@ -7,8 +7,8 @@ import pickle
 import numpy as np
 import pytest
 
-from easypoly.config import load_config
 from easypoly.classes import CLASS_ID
+from easypoly.config import load_config
 from easypoly.pipeline.scene import (
     SceneInput,
     assign_global_ids,
