@@ -26,6 +26,21 @@ from easypoly.classes import CLASS_NAMES
 from easypoly.errors import InputError
 
 _FIELDS = ("center", "size", "yaw", "velocity", "score", "label")
+
+
+class Box7:
+    """Columns of the (N, 7) box layout ``x, y, z, w, l, h, yaw`` (:meth:`Boxes.box7`) that
+    geometry, NMS and the filters work on, for numpy indexing (``box7[:, Box7.SIZE]``)."""
+
+    X, Y, Z, W, L, H, YAW = range(7)
+    XY = slice(0, 2)
+    CENTER = slice(0, 3)
+    SIZE = slice(3, 6)
+    Z_SIZE = slice(2, 6)  # z, w, l, h
+    NO_YAW = slice(0, 6)  # centre and size
+    ALL = slice(0, 7)  # the seven columns of a wider array
+
+
 _NUMBER_KINDS = frozenset("iuf")  # numpy dtype kinds read as numbers (not b, U, S, O, ...)
 _INT_KINDS, _FLOAT_KINDS = frozenset("iu"), frozenset("f")
 #: (field, shape after N, accepted dtype kinds)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from easypoly import _numba
+from easypoly.boxes import Box7
 from easypoly.geometry import _kernels
 from easypoly.geometry._overlap_numpy import bev_overlap_numpy
 from easypoly.geometry.corners import corner_offsets_bev, envelope_bev
@@ -70,11 +71,13 @@ def bev_overlap(
     same = b7 is a7
     off_a = corner_offsets_bev(a7)
     off_b = off_a if same else corner_offsets_bev(b7)
-    ra = 0.5 * np.hypot(a7[:, 3], a7[:, 4])
-    rb = ra if same else 0.5 * np.hypot(b7[:, 3], b7[:, 4])
-    d2 = np.sum((a7[ia, :2] - b7[ib, :2]) ** 2, axis=1)
+    ra = 0.5 * np.hypot(a7[:, Box7.W], a7[:, Box7.L])
+    rb = ra if same else 0.5 * np.hypot(b7[:, Box7.W], b7[:, Box7.L])
+    d2 = np.sum((a7[ia, Box7.XY] - b7[ib, Box7.XY]) ** 2, axis=1)
     intersect = d2 <= (ra[ia] + rb[ib]) ** 2 * (1.0 + 1e-9)
-    return bev_overlap_numpy(off_a, a7[:, :2], off_b, b7[:, :2], ia, ib, intersect, want_hull)
+    return bev_overlap_numpy(
+        off_a, a7[:, Box7.XY], off_b, b7[:, Box7.XY], ia, ib, intersect, want_hull
+    )
 
 
 def pairs_kernel(code: int, a7: np.ndarray, b7: np.ndarray, ia, ib) -> np.ndarray:
@@ -92,8 +95,10 @@ def pairs_kernel(code: int, a7: np.ndarray, b7: np.ndarray, ia, ib) -> np.ndarra
 
 def _heights(a7, b7, ia, ib) -> tuple[np.ndarray, np.ndarray]:
     """(overlap, span) of the height intervals of the pairs (m)."""
-    top_a, top_b = a7[ia, 2] + 0.5 * a7[ia, 5], b7[ib, 2] + 0.5 * b7[ib, 5]
-    bot_a, bot_b = a7[ia, 2] - 0.5 * a7[ia, 5], b7[ib, 2] - 0.5 * b7[ib, 5]
+    top_a = a7[ia, Box7.Z] + 0.5 * a7[ia, Box7.H]
+    top_b = b7[ib, Box7.Z] + 0.5 * b7[ib, Box7.H]
+    bot_a = a7[ia, Box7.Z] - 0.5 * a7[ia, Box7.H]
+    bot_b = b7[ib, Box7.Z] - 0.5 * b7[ib, Box7.H]
     overlap = np.maximum(np.minimum(top_a, top_b) - np.maximum(bot_a, bot_b), 0.0)
     span = np.maximum(top_a, top_b) - np.minimum(bot_a, bot_b)
     return overlap, span
@@ -115,7 +120,7 @@ def _rotated_areas(a7, b7, ia, ib, want_hull: bool):
     """(intersection, union, hull) BEV areas of the rotated pairs (m^2; hull 0 unless
     ``want_hull``)."""
     inter, hull = bev_overlap(a7, b7, ia, ib, want_hull=want_hull, backend="numpy")
-    union = a7[ia, 3] * a7[ia, 4] + b7[ib, 3] * b7[ib, 4] - inter
+    union = a7[ia, Box7.W] * a7[ia, Box7.L] + b7[ib, Box7.W] * b7[ib, Box7.L] - inter
     return inter, union, hull
 
 
@@ -125,7 +130,7 @@ def _rotated_volumes(a7, b7, ia, ib, want_hull: bool):
     inter, hull = bev_overlap(a7, b7, ia, ib, want_hull=want_hull, backend="numpy")
     overlap, span = _heights(a7, b7, ia, ib)
     inter3 = inter * overlap
-    union3 = np.prod(a7[ia, 3:6], axis=1) + np.prod(b7[ib, 3:6], axis=1) - inter3
+    union3 = np.prod(a7[ia, Box7.SIZE], axis=1) + np.prod(b7[ib, Box7.SIZE], axis=1) - inter3
     return inter3, union3, hull * span
 
 
@@ -182,22 +187,23 @@ def pairs_a_giou_3d(a7, b7, ia, ib) -> np.ndarray:
     inter, area_a, area_b, enclosing = _envelopes(a7, b7, ia, ib)
     overlap, span = _heights(a7, b7, ia, ib)
     inter3 = inter * overlap
-    union3 = area_a * a7[ia, 5] + area_b * b7[ib, 5] - inter3
+    union3 = area_a * a7[ia, Box7.H] + area_b * b7[ib, Box7.H] - inter3
     return _giou(inter3, union3, enclosing * span)
 
 
 def pairs_d_eucl(a7, b7, ia, ib) -> np.ndarray:
     """Poly-MOT's Euclidean distance over centre and size with the yaw factor (m, >= 0)."""
-    diff = a7[ia, :6] - b7[ib, :6]
-    return np.sqrt(np.sum(diff * diff, axis=1)) * (2.0 - np.cos(a7[ia, 6] - b7[ib, 6]))
+    diff = a7[ia, Box7.NO_YAW] - b7[ib, Box7.NO_YAW]
+    yaw_factor = 2.0 - np.cos(a7[ia, Box7.YAW] - b7[ib, Box7.YAW])
+    return np.sqrt(np.sum(diff * diff, axis=1)) * yaw_factor
 
 
 def pairs_d_center(a7, b7, ia, ib) -> np.ndarray:
     """BEV centre distance of the pairs (m)."""
-    return np.hypot(a7[ia, 0] - b7[ib, 0], a7[ia, 1] - b7[ib, 1])
+    return np.hypot(a7[ia, Box7.X] - b7[ib, Box7.X], a7[ia, Box7.Y] - b7[ib, Box7.Y])
 
 
 def pairs_d_center_3d(a7, b7, ia, ib) -> np.ndarray:
     """3D centre distance of the pairs (m)."""
-    diff = a7[ia, :3] - b7[ib, :3]
+    diff = a7[ia, Box7.CENTER] - b7[ib, Box7.CENTER]
     return np.sqrt(np.sum(diff * diff, axis=1))

@@ -17,7 +17,7 @@ import numpy as np
 
 from easypoly import _numba
 from easypoly._numba import njit
-from easypoly.boxes import Boxes
+from easypoly.boxes import Box7, Boxes
 from easypoly.classes import CLASS_ID, CLASS_NAMES
 from easypoly.geometry import _kernels
 from easypoly.geometry.gating import candidate_pairs
@@ -124,7 +124,7 @@ class NMS:
             return np.flatnonzero(alive)
         lab = label[sub]
         b7 = boxes.box7()[sub]
-        b7[:, 3:6] *= self._scale[lab][:, None]
+        b7[:, Box7.SIZE] *= self._scale[lab][:, None]
         alive[sub] = self._alive_numpy(b7, lab, boxes.score[sub])
         return np.flatnonzero(alive)
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from easypoly import _numba
 from easypoly._numba import njit
-from easypoly.boxes import Boxes
+from easypoly.boxes import Box7, Boxes
 from easypoly.geometry.gating import candidate_pairs
 from easypoly.geometry.registry import get_metric
 from easypoly.preprocess._classes import per_class_array
@@ -78,7 +78,7 @@ def circle_alive(
     if sub.size < 2:
         return
     lab = label[sub]
-    xy = np.ascontiguousarray(b7[sub, :7])
+    xy = np.ascontiguousarray(b7[sub, Box7.ALL])
     ia, ib = _same_class_pairs(xy, lab, float(radius[lab].max()))
     dx = xy[ia, 0] - xy[ib, 0]
     dy = xy[ia, 1] - xy[ib, 1]
@@ -158,13 +158,13 @@ def soft_decay(
     selected = np.zeros(cur.size, dtype=bool)
     sub = np.flatnonzero(alive & (cur >= threshold[label]))
     lab = label[sub]
-    box = np.ascontiguousarray(b7[sub, :7], dtype=np.float64)
+    box = np.ascontiguousarray(b7[sub, Box7.ALL], dtype=np.float64)
     cur_sub, thr_sub = cur[sub], threshold[lab]
     decays = ~np.isnan(sigma[lab])
     ia = ib = np.zeros(0, dtype=np.int64)
     factor = np.zeros(0)
     if int(decays.sum()) >= 2:
-        half_diag = 0.5 * np.hypot(box[:, 3], box[:, 4])
+        half_diag = 0.5 * np.hypot(box[:, Box7.W], box[:, Box7.L])
         members = np.flatnonzero(decays)
         ia, ib = _same_class_pairs(box[members], lab[members], 2.0 * half_diag[members].max())
         ia, ib = members[ia], members[ib]
@@ -283,7 +283,7 @@ class SoftNMS:
         alive = score >= self._thr[label]
         if self._radius is not None:
             circle_alive(b7, label, score, self._radius, alive)
-        b7[:, 3:6] *= self._scale[label][:, None]
+        b7[:, Box7.SIZE] *= self._scale[label][:, None]
         selected, cur = soft_decay(b7, label, score, self._sigma, self._thr, alive, backend)
         keep = np.flatnonzero(selected)
         return keep, cur[keep]

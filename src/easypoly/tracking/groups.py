@@ -12,7 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
-from easypoly.boxes import wrap_angle
+from easypoly.boxes import Box7, wrap_angle
 from easypoly.filters import TrackFilter
 from easypoly.motion.base import MotionModel
 from easypoly.tracking.table import TrackRows, TrackTable
@@ -110,7 +110,9 @@ class MotionGroups:
         """(K, M) measurements ``[x, y, vx, vy, yaw]`` (or ``[x, y, yaw]``) of detections
         ``rows`` (K,) of ``det7`` (D, 7) and ``velocity`` (D, 2)."""
         if self.measure_velocity:
-            return np.concatenate([det7[rows, :2], velocity[rows], det7[rows, 6:7]], axis=1)
+            return np.concatenate(
+                [det7[rows, Box7.XY], velocity[rows], det7[rows, Box7.YAW][:, None]], axis=1
+            )
         return det7[rows][:, [0, 1, 6]]
 
     def init(self, det7: np.ndarray, velocity: np.ndarray, label: np.ndarray):

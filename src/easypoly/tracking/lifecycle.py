@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from easypoly.boxes import Box7
 from easypoly.lifecycle import LifecycleParams, advance
 from easypoly.lifecycle.scores import UPDATE_MODES, predict_scores, update_scores
 from easypoly.tracking.groups import MotionGroups
@@ -123,7 +124,8 @@ class LifecycleStage:
         min_hit = self.min_hit[label]
         warm = self.params.warmup & (frame_index < min_hit)
         ints = self.birth_ints[label]
-        births = TrackTable.births(x, P, det7[:, 2:6], dets.boxes.score[new], ints, self.window)
+        z_size, score = det7[:, Box7.Z_SIZE], dets.boxes.score[new]
+        births = TrackTable.births(x, P, z_size, score, ints, self.window)
         births.confirmed[:] = (min_hit <= 1) | warm
         births.id[:] = np.arange(first_id, first_id + k)
         births.det[:] = dets.source[new]

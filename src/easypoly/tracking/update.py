@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from easypoly.boxes import Box7
 from easypoly.filters.size import push_estimate
 from easypoly.tracking.groups import MotionGroups
 from easypoly.tracking.stages import FrameDetections
@@ -70,7 +71,7 @@ class UpdateStage:
             table.size_count,
             table.size_head,
             m_trk,
-            det7[m_det, 2:6],
+            det7[m_det, Box7.Z_SIZE],
             self.window_of_class[label],
             self.mean_of_class[label],
         )
