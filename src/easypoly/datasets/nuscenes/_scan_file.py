@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 import codecs
+import logging
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import orjson
 
+from easypoly.datasets.nuscenes._json import map_input
 from easypoly.datasets.nuscenes._scan_threads import _scan_results
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 #: keys of a box record, in the order of the scanner's key table (``_scan_records.scan_results``)
 _RECORD_KEYS = ("sample_token", "translation", "size", "rotation", "velocity")
@@ -171,3 +179,27 @@ def scan_file(
     else:
         parts = [ScannedPart(*part) for part in parts]
     return ScannedFile(raw, meta, tokens, counts, tuple(parts), key_count)
+
+
+def read_fast(
+    path: Path,
+    fast: Callable[[ScannedFile], T | None],
+    name_field: str,
+    names: tuple[str, ...],
+    *,
+    with_ids: bool = False,
+) -> T | None:
+    """``fast`` of ``path`` scanned by :func:`scan_file` (memory-mapped, with a progress bar),
+    or None when the caller's reference path must read the file: the scanner does not apply,
+    or ``fast`` returned None (it found a problem, which the reference path names). Says which
+    in a debug message."""
+    scanned = scan_file(
+        map_input(path), name_field, names, with_ids=with_ids, desc=f"reading {path.name}"
+    )
+    if isinstance(scanned, str):
+        log.debug("%s: read by the reference reader (%s)", path, scanned)
+        return None
+    result = fast(scanned)
+    if result is None:
+        log.debug("%s: the fast reader found a problem; the reference reader names it", path)
+    return result

@@ -8,7 +8,6 @@ Format (as published by CenterPoint and others)::
 
 from __future__ import annotations
 
-import logging
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -24,11 +23,10 @@ from easypoly.datasets.nuscenes._json import (
     SAMPLE_TOKEN_KEY,
     check_no_lost_records,
     gc_paused,
-    map_input,
     parse_json_counting,
     read_input,
 )
-from easypoly.datasets.nuscenes._scan_file import ScannedFile, scan_file
+from easypoly.datasets.nuscenes._scan_file import ScannedFile, read_fast
 from easypoly.datasets.nuscenes.records import (
     Columns,
     bad_rows,
@@ -58,8 +56,6 @@ DETECTION_CLASSES: tuple[str, ...] = (
 #: Per detection-class code: whether it is a tracking class, and its class id (-1: none).
 _IS_TRACKING = np.array([n in NUSCENES_TRACKING_CLASSES for n in DETECTION_CLASSES])
 _CLASS_ID_OF_CODE = np.array([CLASS_ID.get(n, -1) for n in DETECTION_CLASSES], dtype=np.int64)
-
-log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,17 +93,12 @@ def read_detections(
     without detections, with an :class:`~easypoly.errors.InputWarning` that counts them.
     """
     path = Path(path)
-    scanned = scan_file(
-        map_input(path), "detection_name", DETECTION_CLASSES, desc=f"reading {path.name}"
+    detections = read_fast(
+        path,
+        lambda scanned: _detections_from_scan(scanned, split, ignore_other_samples, logit_scores),
+        "detection_name",
+        DETECTION_CLASSES,
     )
-    detections = None
-    if isinstance(scanned, ScannedFile):
-        detections = _detections_from_scan(scanned, split, ignore_other_samples, logit_scores)
-        if detections is None:
-            log.debug("%s: the fast reader found a problem; the reference reader names it", path)
-    else:
-        log.debug("%s: read by the reference reader (%s)", path, scanned)
-    del scanned
     if detections is None:
         raw = read_input(path)
         detections = _read_reference(raw, path, split, ignore_other_samples, logit_scores)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -18,11 +17,10 @@ from easypoly.datasets.nuscenes._json import (
     SAMPLE_TOKEN_KEY,
     check_no_lost_records,
     gc_paused,
-    map_input,
     parse_json_counting,
     read_input,
 )
-from easypoly.datasets.nuscenes._scan_file import ScannedFile, scan_file
+from easypoly.datasets.nuscenes._scan_file import ScannedFile, read_fast
 from easypoly.datasets.nuscenes.records import (
     Columns,
     bad_rows,
@@ -36,8 +34,6 @@ from easypoly.datasets.nuscenes.submission import _TRACKING_IDS, MAX_BOXES_PER_S
 from easypoly.datasets.nuscenes.tables import Split
 from easypoly.errors import InputError, InputWarning
 from easypoly.tracks import TrackBoxes
-
-log = logging.getLogger(__name__)
 
 #: Class id of each tracking-class code (index into NUSCENES_TRACKING_CLASSES).
 _CLASS_ID_OF_CODE = _TRACKING_IDS.astype(np.int64)
@@ -73,18 +69,13 @@ def read_submission(
     duplicate tracking id in a sample.
     """
     path = Path(path)
-    scanned = scan_file(
-        map_input(path), "tracking_name", NUSCENES_TRACKING_CLASSES, with_ids=True,
-        desc=f"reading {path.name}",
-    )  # fmt: skip
-    submission = None
-    if isinstance(scanned, ScannedFile):
-        submission = _submission_from_scan(scanned, path, split, ignore_other_samples)
-        if submission is None:
-            log.debug("%s: the fast reader found a problem; the reference reader names it", path)
-    else:
-        log.debug("%s: read by the reference reader (%s)", path, scanned)
-    del scanned
+    submission = read_fast(
+        path,
+        lambda scanned: _submission_from_scan(scanned, path, split, ignore_other_samples),
+        "tracking_name",
+        NUSCENES_TRACKING_CLASSES,
+        with_ids=True,
+    )
     if submission is not None:
         return submission
     raw = read_input(path)
