@@ -64,7 +64,7 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
+from kitti_tune import jackknife_se
 
 from easypoly.config import config_from_dict, config_to_yaml, load_config
 from easypoly.datasets.kitti import read_labels
@@ -296,15 +296,13 @@ def cross_validate(runner: Runner, log=print, done: dict | None = None) -> dict:
             rest = [s for s in seqs if s != left]
             g = runner.figures(held_out, rest, exact)["sAMOTA"]
             loo.append(100.0 * (g - runner.figures(reference, rest, exact)["sAMOTA"]))
-        loo = np.array(loo)
-        n = len(loo)
         final_fig = runner.figures(runner.results(final), seqs, exact)
         out[name] = {
             "reference": _short(ref),
             "cv": _short(cv),
             "cv_gain": gain,
-            "jackknife_se": float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum())),
-            "gain_without": dict(zip(seqs, loo.tolist(), strict=True)),
+            "jackknife_se": jackknife_se(loo),
+            "gain_without": dict(zip(seqs, loo, strict=True)),
             "final_in_sample": _short(final_fig),
         }
     # the output choices of the adopted-if-adopted configuration, on all ten (in-sample)
@@ -347,11 +345,10 @@ def check_change(runner: Runner, state: dict, overrides: dict) -> dict:
             new, old = runner.figures(cand, subset, exact), runner.figures(base, subset, exact)
             return 100.0 * (new["sAMOTA"] - old["sAMOTA"])
 
-        loo = np.array([gain([s for s in seqs if s != left]) for left in seqs])
-        n = len(loo)
+        loo = [gain([s for s in seqs if s != left]) for left in seqs]
         out[name] = {
             "gain": gain(seqs),
-            "jackknife_se": float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum())),
+            "jackknife_se": jackknife_se(loo),
             "with_change": _short(runner.figures(cand, seqs, exact)),
         }
     out["adopted"] = bool(out["exact"]["gain"] - out["exact"]["jackknife_se"] > 0)

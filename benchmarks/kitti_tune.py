@@ -267,13 +267,18 @@ def fold_objectives(cls, overrides, only, labels, seqmap) -> tuple[np.ndarray, d
     return np.array([objective_value(f) for f in figures]), figures[0]
 
 
+def jackknife_se(leave_one_out) -> float:
+    """Jackknife standard error of a statistic from its (n,) leave-one-out values."""
+    loo = np.asarray(leave_one_out, dtype=np.float64)
+    n = loo.size
+    return float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum()))
+
+
 def gain_and_se(candidate: np.ndarray, preset: np.ndarray) -> tuple[float, float]:
     """Train gain of a candidate over the preset (from :func:`fold_objectives` of each) and its
     jackknife standard error over the train sequences."""
     gain = candidate - preset
-    loo = gain[1:]
-    n = loo.size
-    return float(gain[0]), float(np.sqrt((n - 1) / n * ((loo - loo.mean()) ** 2).sum()))
+    return float(gain[0]), jackknife_se(gain[1:])
 
 
 def jackknife_gain(cls, overrides, inputs, labels, seqmap) -> tuple[float, float]:
