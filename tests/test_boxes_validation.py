@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_ID, CLASS_NAMES
+from easypoly.classes import CLASS_ID
 from easypoly.errors import InputError
 
 CAR = CLASS_ID["car"]
@@ -37,7 +37,7 @@ def test_valid_arrays_and_integral_float_labels():
         ({"label": [CAR, -1]}, r"Boxes\.label row 1: -1 is not a class id"),
         (
             {"label": [99, CAR]},
-            rf"Boxes\.label row 0: 99 is not a class id \(0 to {len(CLASS_NAMES) - 1}",
+            r"Boxes\.label row 0: 99 is not a class id \(0 to \d+, easypoly\.classes",
         ),
         ({"label": [CAR, 2.5]}, r"Boxes\.label row 1: 2\.5 is not an integer"),
         ({"label": [True, False]}, r"Boxes\.label: expected numbers, got bool"),

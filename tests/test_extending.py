@@ -81,9 +81,10 @@ def test_doc_examples_plug_into_a_tracking_run(registries, tmp_path, monkeypatch
     assert _kernel_calls(fast) == (2 if _numba.enabled() else 0)
     assert not any("DampedCV" in r.getMessage() for r in caplog.records)
     tracks = list(csv.reader(open("my_tracks.csv")))
-    # two cars, each followed by one track over all 20 frames
-    assert len(tracks) == 40
-    assert sorted({row[1] for row in tracks}) == ["0", "1"]
+    # two cars and the e-scooter (a class new to the vocabulary), each followed by one track
+    # over all 20 frames
+    assert len(tracks) == 60
+    assert {(row[1], row[2]) for row in tracks} == {("0", "car"), ("1", "car"), ("2", "e_scooter")}
     fast_tracks = ns["result"].tracks
     config = ns["config"].to_dict()
     scene = ns["read_scene"]("my_detections.csv")

@@ -5,8 +5,14 @@ are imported lazily by the modules that need them.
 """
 
 from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_NAMES, NUSCENES_TRACKING_CLASSES
+from easypoly.classes import NUSCENES_TRACKING_CLASSES, class_names, register_classes
 
 __version__ = "0.1.0"
 
-__all__ = ["Boxes", "CLASS_NAMES", "NUSCENES_TRACKING_CLASSES", "__version__"]
+__all__ = [
+    "Boxes",
+    "NUSCENES_TRACKING_CLASSES",
+    "__version__",
+    "class_names",
+    "register_classes",
+]

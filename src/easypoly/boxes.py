@@ -7,7 +7,7 @@ Conventions (global frame unless a dataset module says otherwise):
 * ``yaw`` (N,): heading in radians, counter-clockwise about +z from +x, wrapped to [-pi, pi).
 * ``velocity`` (N, 2): vx, vy in m/s in the global frame.
 * ``score`` (N,): detection or track confidence.
-* ``label`` (N,): class id, an index into :data:`easypoly.classes.CLASS_NAMES`.
+* ``label`` (N,): class id, an index into :func:`easypoly.classes.class_names`.
 
 :meth:`Boxes.from_arrays` (and :meth:`Boxes.from_nuscenes`) validate like the file readers:
 numbers (not strings or booleans), finite values, positive sizes, known class ids; errors are
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import CLASS_ID, class_names
 from easypoly.errors import InputError
 
 _FIELDS = ("center", "size", "yaw", "velocity", "score", "label")
@@ -218,12 +218,13 @@ class Boxes:
             raise InputError(
                 f"Boxes.size row {row}: {self.size[row].tolist()} must be positive (w, l, h)"
             )
-        bad = (self.label < 0) | (self.label >= len(CLASS_NAMES))
+        n_classes = len(CLASS_ID)
+        bad = (self.label < 0) | (self.label >= n_classes)
         if bad.any():
             row = int(np.argmax(bad))
             raise InputError(
                 f"Boxes.label row {row}: {int(self.label[row])} is not a class id (0 to "
-                f"{len(CLASS_NAMES) - 1}, easypoly.classes.CLASS_NAMES)"
+                f"{n_classes - 1}, easypoly.classes.class_names())"
             )
         return self
 
@@ -255,7 +256,8 @@ class Boxes:
 
     def class_names(self) -> list[str]:
         """Class name of each row."""
-        return [CLASS_NAMES[i] for i in self.label]
+        names = class_names()
+        return [names[i] for i in self.label]
 
     def corners_bev(self) -> np.ndarray:
         """(N, 4, 2) BEV corners, counter-clockwise, starting front-left."""

@@ -17,7 +17,7 @@ from easypoly.association import (
     get_matcher,
     pair_matcher,
 )
-from easypoly.classes import CLASS_ID, CLASS_NAMES
+from easypoly.classes import BUILTIN_CLASSES, CLASS_ID
 from easypoly.config import load_config
 from easypoly.geometry.registry import get_metric
 from easypoly.tracking import build_stages
@@ -65,13 +65,13 @@ def test_per_class_thresholds_and_matchers():
     tau = np.full(ia.size, 0.6)
     hung = pair_matcher("hungarian")(ia, ib, cost, tau, shape, label)
     assert sorted_pairs(*hung) == [(0, 0), (1, 1)]
-    of_car = np.zeros(len(CLASS_NAMES), dtype=bool)
+    of_car = np.zeros(len(BUILTIN_CLASSES), dtype=bool)
     of_car[CAR] = True
     per_class = PerClassMatcher(((pair_matcher("greedy"), of_car), (pair_matcher("dto"), ~of_car)))
     tau = np.where(label == CAR, 0.85, 0.6)
     # car by greedy: (0, 0) at 0.3, then (1, 1) at 0.5; bus by DTO: its only pair is above 0.6
     assert sorted_pairs(*per_class(ia, ib, cost, tau, shape, label)) == [(0, 0), (1, 1)]
-    none = PerClassMatcher(((pair_matcher("dto"), np.zeros(len(CLASS_NAMES), dtype=bool)),))
+    none = PerClassMatcher(((pair_matcher("dto"), np.zeros(len(BUILTIN_CLASSES), dtype=bool)),))
     rows, cols = none(ia, ib, cost, tau, shape, label)
     assert rows.size == cols.size == 0 and rows.dtype == np.int64
 
@@ -147,9 +147,9 @@ class TableMetric:
 
 def stage(cost, threshold, matcher="hungarian", seen=None) -> AssociationStage:
     """A stage whose pair costs are the (D, T) table ``cost`` for boxes from :func:`boxes`."""
-    tau = np.full(len(CLASS_NAMES), threshold)
+    tau = np.full(len(BUILTIN_CLASSES), threshold)
     metric = TableMetric(np.asarray(cost, dtype=float), seen)
-    of_class = np.zeros(len(CLASS_NAMES), dtype=np.int64)
+    of_class = np.zeros(len(BUILTIN_CLASSES), dtype=np.int64)
     return AssociationStage(of_class, (metric,), tau, 10.0, pair_matcher(matcher))
 
 
@@ -226,8 +226,8 @@ def box(x, y, yaw=0.0, w=2.0, length=4.0, h=1.5):
 
 
 def geometry_stage(metric: str, gate: float, threshold: float = 2.0) -> AssociationStage:
-    of_class = np.zeros(len(CLASS_NAMES), dtype=np.int64)
-    tau = np.full(len(CLASS_NAMES), threshold)
+    of_class = np.zeros(len(BUILTIN_CLASSES), dtype=np.int64)
+    tau = np.full(len(BUILTIN_CLASSES), threshold)
     return AssociationStage(of_class, (get_metric(metric),), tau, gate, pair_matcher("dto"))
 
 

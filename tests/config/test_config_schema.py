@@ -221,8 +221,6 @@ def test_unknown_keys_are_named():
         load_config("fastpoly", {"lifecycle.max_age.carr": 3})
     with pytest.raises(InputError, match=r"association\.matcher: .*unknown matcher 'auction'"):
         load_config("fastpoly", {"association.matcher": "auction"})
-    with pytest.raises(InputError, match=r"classes: .*unknown class 'van'"):
-        config_from_dict({"classes": ["car", "van"]})
 
 
 def test_value_errors_are_named():

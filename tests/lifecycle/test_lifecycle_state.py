@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import BUILTIN_CLASSES
 from easypoly.lifecycle import (
     LifecycleParams,
     LifeState,
@@ -111,7 +111,7 @@ def test_params_validation():
 
 
 def test_per_track_values():
-    labels = np.array([CLASS_NAMES.index("car"), CLASS_NAMES.index("bus")] * 2)
+    labels = np.array([BUILTIN_CLASSES.index("car"), BUILTIN_CLASSES.index("bus")] * 2)
     np.testing.assert_array_equal(
         per_track_values(labels, {"car": 15, "bus": 10}, np.int64), [15, 10, 15, 10]
     )

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_NAMES, class_id
+from easypoly.classes import BUILTIN_CLASSES, class_id
 from easypoly.errors import InputError
 from easypoly.geometry import METRICS, pair_values
 from easypoly.preprocess import NMS, nms
@@ -39,7 +39,7 @@ def _crowd(seed, n=120, spread=15.0):
     rows[:, 2] = rng.normal(0, 0.2, n)
     rows[:, 3:6] = np.array([1.5, 3.5, 1.6]) * rng.uniform(0.6, 1.4, (n, 3))
     rows[:, 6] = rng.uniform(-np.pi, np.pi, k)[idx] + rng.normal(0, 0.2, n)
-    names = [CLASS_NAMES[c] for c in cls[idx]]
+    names = [BUILTIN_CLASSES[c] for c in cls[idx]]
     return _boxes(rows, names, rng.random(n))
 
 
@@ -169,7 +169,7 @@ def test_empty_and_single():
 def test_matches_textbook_oracle(metric, backend):
     boxes = _crowd(3)
     thr = 1.5 if METRICS[metric].is_distance else 0.08
-    got = NMS(metric, thr, scale={c: 1.2 for c in CLASS_NAMES}).keep(boxes, backend)
+    got = NMS(metric, thr, scale={c: 1.2 for c in BUILTIN_CLASSES}).keep(boxes, backend)
     np.testing.assert_array_equal(got, _oracle(boxes, metric, thr, scale=1.2))
 
 
@@ -196,7 +196,7 @@ def test_properties(seed, n, metric, thr, scale):
     boxes = _crowd(seed, n=n, spread=6.0)
     if METRICS[metric].is_distance:
         thr *= 3.0
-    sup = NMS(metric, thr, scale={c: scale for c in CLASS_NAMES})
+    sup = NMS(metric, thr, scale={c: scale for c in BUILTIN_CLASSES})
     keep = sup.keep(boxes)
     # A sorted subset, no duplicates.
     assert np.all(np.diff(keep) > 0) and np.all((keep >= 0) & (keep < n))

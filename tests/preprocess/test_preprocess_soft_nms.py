@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from scenes import make_scene
 
 from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import BUILTIN_CLASSES
 from easypoly.config import load_config
 from easypoly.errors import InputError
 from easypoly.geometry import iou_bev
@@ -27,7 +27,7 @@ from easypoly.preprocess import NMS, CircleNMS, SoftNMS
 from easypoly.preprocess.soft_nms import soft_kernel
 
 BACKENDS = ["numba", "numpy"]
-K = len(CLASS_NAMES)
+K = len(BUILTIN_CLASSES)
 #: per class id; class 2 has Circle NMS off
 RADIUS = [1.0, 2.5, -1.0, 0.7, 0.4, 3.0, 3.5, 0.9]
 SIGMA = [0.5, 0.3, 0.8, 0.5, 0.2, 1.0, 0.5, 0.4]
@@ -35,7 +35,7 @@ THRESHOLD = [0.1, 0.2, 0.05, 0.0, 0.15, 0.1, 0.3, 0.12]
 
 
 def per_class(values):
-    return {CLASS_NAMES[i]: v for i, v in enumerate(values)}
+    return {BUILTIN_CLASSES[i]: v for i, v in enumerate(values)}
 
 
 def scene(n, seed, classes=K, spread=10.0, ties=False, duplicates=0.5):
@@ -146,7 +146,7 @@ def test_scale_enlarges_the_boxes_for_the_iou():
 
 def _boxes(rows, scores, names=None):
     rows = np.asarray(rows, dtype=float).reshape(-1, 7)
-    labels = [CLASS_NAMES.index(c) for c in (names or ["car"] * len(rows))]
+    labels = [BUILTIN_CLASSES.index(c) for c in (names or ["car"] * len(rows))]
     return Boxes.from_arrays(rows[:, :3], rows[:, 3:6], rows[:, 6], score=scores, label=labels)
 
 

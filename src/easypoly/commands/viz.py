@@ -118,14 +118,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the chosen sub-command."""
-    from easypoly.classes import CLASS_NAMES
+    from easypoly.classes import CLASS_ID
     from easypoly.errors import InputError
     from easypoly.viz._mpl import require
 
     require()
-    unknown = [c for c in args.classes or () if c not in CLASS_NAMES]
+    unknown = [c for c in args.classes or () if c not in CLASS_ID]
     if unknown:
-        raise InputError(f"--classes {unknown[0]!r}: one of {', '.join(CLASS_NAMES)}")
+        raise InputError(f"--classes {unknown[0]!r}: one of {', '.join(CLASS_ID)}")
     commands = {"bev": _bev, "errors": _errors, "summary": _summary, "curves": _curves}
     return commands[args.viz_command](args)
 

@@ -18,7 +18,7 @@ from pydantic import (
     model_validator,
 )
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import CLASS_ID
 
 T = TypeVar("T")
 
@@ -112,7 +112,8 @@ class PerClass(RootModel[dict[str, T]], Generic[T]):
     """A value per class name, with an optional ``default`` for the classes not listed.
 
     Validation accepts a mapping ``{class name or "default": value}`` or a bare value (meaning
-    ``{"default": value}``). Keys must be known class names (:data:`easypoly.classes.CLASS_NAMES`).
+    ``{"default": value}``). Keys must be known class names (:data:`easypoly.classes.CLASS_ID`;
+    a :class:`~easypoly.config.schema.TrackerConfig` registers its ``classes`` first).
     """
 
     model_config = ConfigDict(frozen=True)
@@ -128,9 +129,10 @@ class PerClass(RootModel[dict[str, T]], Generic[T]):
     @classmethod
     def _known_keys(cls, value: dict[str, T]) -> dict[str, T]:
         for key in value:
-            if key != DEFAULT_KEY and key not in CLASS_NAMES:
+            if key != DEFAULT_KEY and key not in CLASS_ID:
                 raise ValueError(
-                    f"unknown class {key!r} (known: {', '.join(CLASS_NAMES)}, or 'default')"
+                    f"unknown class {key!r} (known: {', '.join(CLASS_ID)}, or 'default'; "
+                    "a new class must be listed in the config's classes)"
                 )
         return value
 

@@ -25,7 +25,7 @@ from typing import Any
 
 from pydantic import BaseModel, field_validator, model_validator
 
-from easypoly.classes import CLASS_NAMES, NUSCENES_TRACKING_CLASSES
+from easypoly.classes import NUSCENES_TRACKING_CLASSES, register_classes
 from easypoly.config.fields import (
     FloatPerClass,
     MatcherPerClass,
@@ -106,7 +106,9 @@ __all__ = [
 class TrackerConfig(_Section):
     """Everything the tracker needs; build with :func:`easypoly.config.load_config`."""
 
-    #: classes the tracker handles (others are dropped at input)
+    #: classes the tracker handles (others are dropped at input); a name the vocabulary does
+    #: not know yet is registered (:func:`easypoly.classes.register_classes`), so that the
+    #: per-class values below may be keyed by it
     classes: tuple[str, ...] = NUSCENES_TRACKING_CLASSES
     preprocess: PreprocessConfig = PreprocessConfig()
     motion: MotionConfig = MotionConfig()
@@ -117,22 +119,23 @@ class TrackerConfig(_Section):
 
     @field_validator("classes")
     @classmethod
-    def _known_classes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+    def _register_classes(cls, value: tuple[str, ...]) -> tuple[str, ...]:
         if not value:
             raise ValueError("at least one class is needed")
-        for name in value:
-            if name not in CLASS_NAMES:
-                raise ValueError(f"unknown class {name!r} (known: {', '.join(CLASS_NAMES)})")
         if len(set(value)) != len(value):
             raise ValueError(f"classes are repeated: {list(value)}")
+        register_classes(value)  # before the sections (validated after this field) use them
         return value
 
     @model_validator(mode="after")
     def _every_class_resolves(self) -> TrackerConfig:
+        gaps = []
         for path, per_class in _per_class_fields(self):
             missing = [name for name in self.classes if not per_class.has(name)]
             if missing:
-                raise ValueError(f"{path} has no value for {', '.join(missing)} and no default")
+                gaps.append(f"{path} has no value for {', '.join(missing)} and no default")
+        if gaps:  # all at once: a new class usually lacks several
+            raise ValueError("; ".join(gaps))
         for name in self.classes:
             model, kwargs = self.motion.model_kwargs(name)
             _check_model_params(model, kwargs, name)

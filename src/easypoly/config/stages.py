@@ -44,8 +44,9 @@ if TYPE_CHECKING:
 NMSKind = Literal["greedy", "scale", "circle", "soft", "hierarchical"]
 #: CenterPoint's nuScenes Circle NMS radii (m): the square roots of its ``min_radius`` (which it
 #: compares with squared distances): car 4, truck 12, bus / trailer 10, motorcycle / bicycle
-#: 0.85, pedestrian 0.175; cyclist as bicycle
+#: 0.85, pedestrian 0.175; cyclist as bicycle; any other class none (-1)
 CENTERPOINT_CIRCLE_RADIUS = {
+    "default": -1.0,
     "bicycle": 0.922,
     "bus": 3.162,
     "car": 2.0,

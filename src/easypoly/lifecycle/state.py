@@ -33,7 +33,7 @@ from typing import Literal
 
 import numpy as np
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import CLASS_ID, class_name
 from easypoly.lifecycle.scores import (
     PredictMode,
     UpdateMode,
@@ -337,13 +337,13 @@ def per_track_values(
     Raises ``KeyError`` naming a class that occurs in ``labels`` but has no value.
     """
     labels = np.asarray(labels, dtype=np.int64).reshape(-1)
-    table = np.zeros(len(CLASS_NAMES), dtype=dtype)
-    present = np.zeros(len(CLASS_NAMES), dtype=bool)
+    table = np.zeros(len(CLASS_ID), dtype=dtype)
+    present = np.zeros(len(CLASS_ID), dtype=bool)
     for name, value in values.items():
-        cid = CLASS_NAMES.index(name)
+        cid = CLASS_ID[name]
         table[cid] = value
         present[cid] = True
     missing = np.unique(labels[~present[labels]])
     if missing.size:
-        raise KeyError(f"no value for class {CLASS_NAMES[int(missing[0])]!r}")
+        raise KeyError(f"no value for class {class_name(int(missing[0]))!r}")
     return table[labels]

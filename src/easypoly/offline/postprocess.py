@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from easypoly.boxes import Boxes, wrap_angle
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import class_names
 from easypoly.offline.smoothing import rts_constant_velocity, unwrap_masked
 from easypoly.tracks import TrackBoxes
 
@@ -260,10 +260,11 @@ def _fill_gaps(
 
 def _per_label(values: Mapping[str, float], label: np.ndarray, what: str) -> np.ndarray:
     """``values[class name of label]`` for every entry of ``label``."""
-    table = np.array([values.get(name, np.nan) for name in CLASS_NAMES], dtype=np.float64)
+    known = class_names()
+    table = np.array([values.get(name, np.nan) for name in known], dtype=np.float64)
     out = table[label]
     if np.isnan(out).any():
-        missing = sorted({CLASS_NAMES[i] for i in label[np.isnan(out)]})
+        missing = sorted({known[i] for i in label[np.isnan(out)]})
         raise ValueError(f"smoothing {what} has no value for {', '.join(missing)}")
     return out
 

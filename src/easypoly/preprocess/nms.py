@@ -18,7 +18,7 @@ import numpy as np
 from easypoly import _numba
 from easypoly._numba import njit
 from easypoly.boxes import Box7, Boxes
-from easypoly.classes import CLASS_ID, CLASS_NAMES
+from easypoly.classes import CLASS_ID
 from easypoly.geometry import _kernels
 from easypoly.geometry.gating import candidate_pairs
 from easypoly.geometry.registry import get_metric
@@ -77,13 +77,13 @@ class NMS:
         self.scale = dict(scale or {})
         self.max_dist = None if max_dist is None else float(max_dist)
         if isinstance(self.metric, str):
-            names = {name: self.metric for name in CLASS_NAMES}
+            names = {name: self.metric for name in CLASS_ID}
         else:
             check_class_names(self.metric, "metric")
             names = self.metric
         self._metrics = tuple(get_metric(m) for m in sorted(set(names.values())))
         position = {m.name: i for i, m in enumerate(self._metrics)}
-        self._metric_idx = np.full(len(CLASS_NAMES), -1, dtype=np.int64)
+        self._metric_idx = np.full(len(CLASS_ID), -1, dtype=np.int64)
         for c, m in names.items():
             self._metric_idx[CLASS_ID[c]] = position[m]
         self._thr = per_class_array(self.threshold, np.nan, "threshold")

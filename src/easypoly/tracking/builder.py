@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from easypoly.association import AssociationStage, Cascade, PerClassMatcher, pair_matcher
-from easypoly.classes import CLASS_ID, CLASS_NAMES
+from easypoly.classes import CLASS_ID, class_names, register_classes
 from easypoly.config.schema import TrackerConfig, for_class
 from easypoly.filters import SizeFilter, TrackFilter
 from easypoly.geometry.registry import get_metric
@@ -29,16 +29,16 @@ from easypoly.tracking.update import UpdateStage
 
 __all__ = ["build_stages"]
 
-_N_CLASSES = len(CLASS_NAMES)
-
 
 def build_stages(config: TrackerConfig) -> Stages:
-    """Every stage of a tracker for ``config``."""
+    """Every stage of a tracker for ``config``; its per-class tables span the class vocabulary
+    as it stands, after the config's classes are registered."""
+    register_classes(config.classes)
     groups = _motion_groups(config)
     size_filters, size_of_class = _size_filters(config)
     window = max(f.window for f in size_filters)
-    window_of_class = np.ones(_N_CLASSES, dtype=np.int64)
-    mean_of_class = np.zeros(_N_CLASSES, dtype=bool)
+    window_of_class = np.ones(_n_classes(), dtype=np.int64)
+    mean_of_class = np.zeros(_n_classes(), dtype=bool)
     tracked = size_of_class >= 0
     window_of_class[tracked] = np.array([f.window for f in size_filters])[size_of_class[tracked]]
     means = np.array([f.mode == "mean" for f in size_filters])
@@ -57,15 +57,20 @@ def build_stages(config: TrackerConfig) -> Stages:
     )
 
 
+def _n_classes() -> int:
+    """Length of the per-class tables: every class id known now."""
+    return len(CLASS_ID)
+
+
 def _hits_tau(config: TrackerConfig) -> np.ndarray:
     """(n_classes,) ``lifecycle.hits_tau`` by class id (0: no hit-count factor)."""
     tau = config.lifecycle.hits_tau
-    return np.array([for_class(tau, c) for c in CLASS_NAMES], dtype=np.float64)
+    return np.array([for_class(tau, c) for c in class_names()], dtype=np.float64)
 
 
 def _per_class(values: dict[str, float], fill: float = np.nan) -> np.ndarray:
     """(n_classes,) float: ``values`` by class id, ``fill`` elsewhere."""
-    out = np.full(_N_CLASSES, fill, dtype=np.float64)
+    out = np.full(_n_classes(), fill, dtype=np.float64)
     for name, value in values.items():
         out[CLASS_ID[name]] = value
     return out
@@ -74,7 +79,7 @@ def _per_class(values: dict[str, float], fill: float = np.nan) -> np.ndarray:
 def _preprocess(config: TrackerConfig) -> PreprocessStage:
     classes = config.classes
     pre, low = config.preprocess, config.association.low_score
-    class_enabled = np.zeros(_N_CLASSES, dtype=bool)
+    class_enabled = np.zeros(_n_classes(), dtype=bool)
     class_enabled[[CLASS_ID[c] for c in classes]] = True
     return PreprocessStage(
         class_enabled=class_enabled,
@@ -92,7 +97,7 @@ def _motion_groups(config: TrackerConfig) -> MotionGroups:
         track_filter = config.filter.track_filter(config.motion.build(name))
         by_filter.setdefault(track_filter, []).append(CLASS_ID[name])
     groups = tuple(FilterGroup(tuple(ids), f) for f, ids in by_filter.items())
-    group_of_class = np.full(_N_CLASSES, -1, dtype=np.int64)
+    group_of_class = np.full(_n_classes(), -1, dtype=np.int64)
     for g, group in enumerate(groups):
         group_of_class[list(group.class_ids)] = g
     return MotionGroups(groups, group_of_class, config.motion.measure_velocity)
@@ -101,7 +106,7 @@ def _motion_groups(config: TrackerConfig) -> MotionGroups:
 def _size_filters(config: TrackerConfig) -> tuple[tuple[SizeFilter, ...], np.ndarray]:
     """The distinct size filters and the index of each class id's filter (-1: not tracked)."""
     filters: dict[SizeFilter, int] = {}
-    of_class = np.full(_N_CLASSES, -1, dtype=np.int64)
+    of_class = np.full(_n_classes(), -1, dtype=np.int64)
     for name in config.classes:
         of_class[CLASS_ID[name]] = filters.setdefault(config.filter.size_filter(name), len(filters))
     return tuple(filters), of_class
@@ -128,7 +133,7 @@ def _stage(metric, threshold, gate: float, matcher, classes: tuple[str, ...]) ->
     names = metric.resolve(classes)
     metrics = tuple(get_metric(m) for m in sorted(set(names.values())))
     index = {m.name: i for i, m in enumerate(metrics)}
-    metric_of_class = np.zeros(_N_CLASSES, dtype=np.int64)
+    metric_of_class = np.zeros(_n_classes(), dtype=np.int64)
     for name, m in names.items():
         metric_of_class[CLASS_ID[name]] = index[m]
     threshold_of_class = _per_class(threshold.resolve(classes))
@@ -143,7 +148,7 @@ def _matcher(value, classes: tuple[str, ...]):
         return pair_matcher(next(iter(names.values())))
     parts = []
     for matcher in sorted(set(names.values())):
-        of_class = np.zeros(_N_CLASSES, dtype=bool)
+        of_class = np.zeros(_n_classes(), dtype=bool)
         of_class[[CLASS_ID[c] for c, m in names.items() if m == matcher]] = True
         parts.append((pair_matcher(matcher), of_class))
     return PerClassMatcher(tuple(parts))
@@ -156,12 +161,12 @@ def _lifecycle(
     :func:`easypoly.lifecycle.advance` takes as one for all tracks."""
     params = {CLASS_ID[c]: config.lifecycle.params(c) for c in config.classes}
     shared = next(iter(params.values()))
-    max_age = np.ones(_N_CLASSES, dtype=np.int64)
-    decay = np.zeros(_N_CLASSES)
-    death_threshold = np.full(_N_CLASSES, -np.inf)
-    min_hit = np.ones(_N_CLASSES, dtype=np.int64)
-    punish_num = np.zeros(_N_CLASSES, dtype=np.int64)
-    update_code = np.zeros(_N_CLASSES, dtype=np.int64)
+    max_age = np.ones(_n_classes(), dtype=np.int64)
+    decay = np.zeros(_n_classes())
+    death_threshold = np.full(_n_classes(), -np.inf)
+    min_hit = np.ones(_n_classes(), dtype=np.int64)
+    punish_num = np.zeros(_n_classes(), dtype=np.int64)
+    update_code = np.zeros(_n_classes(), dtype=np.int64)
     for cid, p in params.items():
         max_age[cid] = p.max_age
         decay[cid] = p.decay

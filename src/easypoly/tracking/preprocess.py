@@ -8,6 +8,7 @@ from typing import Protocol
 import numpy as np
 
 from easypoly.boxes import Boxes
+from easypoly.classes import class_name
 from easypoly.errors import InputError
 from easypoly.preprocess import ScoreFilter
 from easypoly.tracking.stages import FrameDetections
@@ -46,7 +47,14 @@ class PreprocessStage:
     sigmoid: bool
 
     def __call__(self, boxes: Boxes, frame_index: int) -> FrameDetections:
-        """The kept detections of a frame; ``InputError`` when one has a non-finite value."""
+        """The kept detections of a frame; ``InputError`` when one has a non-finite value or
+        a class registered after the tracker was built (its tables do not cover it)."""
+        if boxes.label.size and boxes.label.max() >= self.class_enabled.size:
+            late = class_name(int(boxes.label.max()))
+            raise InputError(
+                f"frame {frame_index}: class {late!r} was registered after this tracker was "
+                "built; build the tracker after registering it (or list it in the config)"
+            )
         if self.sigmoid:
             boxes = boxes.replace(score=1.0 / (1.0 + np.exp(-boxes.score)))
         passed = self.score_filter.mask(boxes)

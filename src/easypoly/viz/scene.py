@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from easypoly.boxes import Boxes, yaw_from_quaternion
-from easypoly.classes import CLASS_NAMES
 from easypoly.errors import InputError
 
 
@@ -53,7 +52,7 @@ class FrameBoxes:
             wl=np.ascontiguousarray(boxes.size[:, :2], dtype=np.float64),
             yaw=np.asarray(boxes.yaw, dtype=np.float64),
             ids=np.array([str(i) for i in ids], dtype=object),
-            label=np.array([CLASS_NAMES[c] for c in boxes.label], dtype=object),
+            label=np.array(boxes.class_names(), dtype=object),
             score=np.asarray(boxes.score, dtype=np.float64),
         )
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import class_names
 from easypoly.datasets.kitti.calib import KittiCalibration, read_calib
 from easypoly.datasets.kitti.detection_files import ScoreScale, read_detection_split
 from easypoly.datasets.kitti.files import KittiObjects, read_seqmap, write_results
@@ -110,7 +110,8 @@ def tracks_to_objects(
     if bbox is None:
         bbox, _ = project_to_image(location, dimensions, rotation_y, calib.P2, image_size)
     n = len(boxes)
-    names = [CLASS_TO_KITTI_TYPE.get(CLASS_NAMES[i]) for i in boxes.label]
+    known = class_names()
+    names = [CLASS_TO_KITTI_TYPE.get(known[i]) for i in boxes.label]
     if any(name is None for name in names):
         raise InputError(f"frame {frame}: tracker output has a class KITTI has no type for")
     return KittiObjects(

@@ -11,7 +11,7 @@ import numpy as np
 import yaml
 
 from easypoly.boxes import Boxes
-from easypoly.classes import CLASS_ID, CLASS_NAMES, NUSCENES_TRACKING_CLASSES
+from easypoly.classes import CLASS_ID, NUSCENES_TRACKING_CLASSES, class_names
 from easypoly.datasets.nuscenes._json import gc_paused
 from easypoly.datasets.nuscenes.annotations import load_ground_truth
 from easypoly.datasets.nuscenes.records import sample_offsets
@@ -61,7 +61,8 @@ def _check_sample_tracks(token: str, tracks: TrackBoxes) -> None:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         label = int(b.label[i])
-        name = CLASS_NAMES[label] if 0 <= label < len(CLASS_NAMES) else str(label)
+        known = class_names()
+        name = known[label] if 0 <= label < len(known) else str(label)
         raise InputError(
             f"sample {token} track row {i} (id {tracks.ids[i]}): class {name!r} is not a "
             f"nuScenes tracking class ({', '.join(NUSCENES_TRACKING_CLASSES)})"

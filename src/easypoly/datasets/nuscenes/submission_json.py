@@ -8,7 +8,7 @@ from itertools import chain, repeat
 import numpy as np
 import orjson
 
-from easypoly.classes import CLASS_NAMES
+from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.tracks import TrackBoxes
 
 
@@ -24,7 +24,9 @@ _RECORD = (
     b',{"sample_token":%s,"translation":[%s],"size":[%s],"rotation":[%s],"velocity":[%s],'
     b'"tracking_id":"%s","tracking_name":%s,"tracking_score":%s}'
 )
-_NAME_JSON = [orjson.dumps(name) for name in CLASS_NAMES]
+# indexed by class id: a submission holds nuScenes tracking classes only (validated), whose ids
+# are their positions in the vocabulary's built-in part
+_NAME_JSON = [orjson.dumps(name) for name in NUSCENES_TRACKING_CLASSES]
 
 
 #: the record text around its values, as the numba assembler takes it (see _RECORD)
