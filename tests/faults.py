@@ -37,9 +37,9 @@ def _hold_forever(marks: Path, kind: str):
 
 def _install(hold: str, marks: Path) -> None:
     if hold == "scene":
-        import easypoly.pipeline.executors as executors
+        import easypoly.pipeline.chunks as chunks
 
-        executors.run_scene = _hold_forever(marks, "worker")
+        chunks.run_scene = _hold_forever(marks, "worker")
     elif hold == "kitti":
         import easypoly.datasets.kitti.run as run
 

@@ -9,7 +9,8 @@ from scenes import make_scene
 
 from easypoly.config import load_config
 from easypoly.errors import EasyPolyError
-from easypoly.pipeline.executors import SceneError, _chunks, run_scenes
+from easypoly.pipeline.chunks import _chunks
+from easypoly.pipeline.executors import SceneError, run_scenes
 from easypoly.pipeline.scene import SceneInput, assign_global_ids
 
 

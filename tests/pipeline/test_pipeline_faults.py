@@ -166,6 +166,7 @@ def test_sigterm_between_the_renames_waits_for_the_set(world, out, tmp_path):
 SIGNAL_TO_ANOTHER_THREAD = """
 import signal, sys, threading, time
 from pathlib import Path
+import easypoly.pipeline.chunks as chunks
 import easypoly.pipeline.executors as executors
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
@@ -184,7 +185,7 @@ def interrupt_this_thread():
         time.sleep(0.05)
     signal.pthread_kill(threading.get_ident(), signal.SIGINT)
 
-executors.run_scene = held
+chunks.run_scene = held
 split = load_split(dataroot, version, split_name)
 scenes = scene_inputs(split, read_detections(detections, split))
 threading.Thread(target=interrupt_this_thread, daemon=True).start()

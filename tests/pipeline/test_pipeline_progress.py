@@ -9,7 +9,8 @@ import pytest
 from test_pipeline_executors import broken_scene, canonical
 
 from easypoly.config import load_config
-from easypoly.pipeline.executors import SceneError, _in_order, run_scenes
+from easypoly.pipeline.chunks import _in_order
+from easypoly.pipeline.executors import SceneError, run_scenes
 
 
 class Counter:

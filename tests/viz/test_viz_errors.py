@@ -10,7 +10,8 @@ import pytest
 from easypoly.classes import NUSCENES_TRACKING_CLASSES
 from easypoly.eval.nuscenes.fast import evaluate_fast
 from easypoly.viz import layer, plot_error_summary, split_errors
-from easypoly.viz.errors import MISS, error_figure
+from easypoly.viz.errors import error_figure
+from easypoly.viz.outcomes import MISS
 
 pytest.importorskip("matplotlib")
 

@@ -198,7 +198,8 @@ def _bev(args: argparse.Namespace) -> int:
 def _errors(args: argparse.Namespace) -> int:
     from easypoly.viz._mpl import save_png
     from easypoly.viz.animate import animate_errors
-    from easypoly.viz.errors import error_figure, split_errors
+    from easypoly.viz.errors import error_figure
+    from easypoly.viz.outcomes import split_errors
 
     kind = _kind(args)
     errors = split_errors(args.dataroot, args.version, args.split, args.results, args.classes)
@@ -224,7 +225,8 @@ def _errors(args: argparse.Namespace) -> int:
 
 def _summary(args: argparse.Namespace) -> int:
     from easypoly.viz._mpl import save_png
-    from easypoly.viz.errors import plot_error_summary, split_errors
+    from easypoly.viz.errors import plot_error_summary
+    from easypoly.viz.outcomes import split_errors
 
     _kind(args)
     errors = split_errors(args.dataroot, args.version, args.split, args.results, args.classes)

@@ -4,7 +4,8 @@ Three engines give the same result (same boxes, same ids, same order):
 
 * ``serial``: in this process;
 * ``process``: a local process pool (``workers`` processes, see :func:`default_workers`);
-* ``ray``: Ray tasks, on a local instance or the cluster at ``address`` (Ray imported lazily).
+* ``ray``: Ray tasks, on a local instance or the cluster at ``address``
+  (:mod:`easypoly.pipeline.ray_engine`; Ray imported lazily).
 
 Results are always merged in scene order. A failing scene raises :class:`SceneError` naming the
 scene and carrying the worker's traceback; no error is swallowed.
@@ -22,54 +23,27 @@ import signal
 import sys
 import threading
 import time
-import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-from easypoly.errors import EasyPolyError, MissingExtraError
-from easypoly.pipeline.scene import SceneInput, SceneResult, as_config, run_scene
+from easypoly.errors import EasyPolyError
+from easypoly.pipeline.chunks import Progress, SceneError, _chunks, _in_order, _run_chunk
+from easypoly.pipeline.ray_engine import RAY_CONNECT_TIMEOUT, _run_ray, probe_ray_address
+from easypoly.pipeline.scene import SceneInput, SceneResult, as_config
+
+__all__ = [
+    "ENGINES",
+    "POOL_MIN_FRAMES",
+    "RAY_CONNECT_TIMEOUT",
+    "Progress",
+    "SceneError",
+    "default_workers",
+    "plan_workers",
+    "probe_ray_address",
+    "run_scenes",
+    "usable_cores",
+]
 
 ENGINES = ("serial", "process", "ray")
-
-#: ``run_scenes(progress=...)``: called with the number of scenes just finished
-Progress = Callable[[int], object]
-
-
-class SceneError(EasyPolyError):
-    """Tracking one scene failed; ``scene`` names it, ``worker_traceback`` is the original trace."""
-
-    def __init__(self, scene: str, error: str, worker_traceback: str = "") -> None:
-        super().__init__(f"scene {scene}: {error}")
-        self.scene = scene
-        self.error = error
-        self.worker_traceback = worker_traceback
-
-    def __reduce__(self):
-        return (SceneError, (self.scene, self.error, self.worker_traceback))
-
-
-def _run_one(config, scene: SceneInput) -> SceneResult:
-    """``run_scene`` with any exception turned into a :class:`SceneError` naming the scene."""
-    try:
-        return run_scene(config, scene)
-    except SceneError:
-        raise
-    except Exception as error:
-        raise SceneError(
-            scene.name, f"{type(error).__name__}: {error}", traceback.format_exc()
-        ) from error
-
-
-def _run_chunk(
-    config, scenes: list[SceneInput], progress: Progress | None = None
-) -> list[SceneResult]:
-    config = as_config(config)
-    results = []
-    for scene in scenes:
-        results.append(_run_one(config, scene))
-        if progress is not None:
-            progress(1)
-    return results
-
 
 #: seconds between the main thread's checks for signals while it waits for pool workers
 _POLL_S = 0.2
@@ -87,8 +61,6 @@ def _run_inherited_chunk(j: int) -> list[SceneResult]:
 #: the default pool runs serially below this many frames: starting workers (each loads the
 #: numba kernels) and pickling scenes cost more than tracking a small world takes
 POOL_MIN_FRAMES = 2000
-#: seconds to reach a Ray cluster given by address before giving up (``connect_timeout``)
-RAY_CONNECT_TIMEOUT = 30.0
 
 
 def usable_cores() -> int:
@@ -138,13 +110,6 @@ def plan_workers(
     if requested <= cap:
         return requested, None
     return cap, f"--workers {requested} capped at {cap}: {n_scenes} scenes, {cores} usable cores"
-
-
-def _chunks(scenes: Sequence[SceneInput], parts: int) -> list[list[SceneInput]]:
-    """Split into at most ``parts`` contiguous chunks of near-equal size, order kept."""
-    parts = max(1, min(parts, len(scenes)))
-    bounds = [round(i * len(scenes) / parts) for i in range(parts + 1)]
-    return [list(scenes[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
 def run_scenes(
@@ -238,25 +203,6 @@ def _stop_pool(pool) -> None:
             process.join(1.0)
 
 
-def _in_order(n: int, get, is_done, wait_some, size, progress: Progress | None) -> list:
-    """The results of ``n`` pending jobs (each a list: ``get(j)``, which blocks until job j is
-    done and raises its error), concatenated in job order: the first failure in that order
-    raises once the jobs before it have succeeded, as collecting them one by one would.
-    Meanwhile ``progress`` gets ``size(j)`` for each job as it finishes, in whatever order they
-    do: ``is_done(j)`` says whether job j is done, ``wait_some(pending)`` blocks until some of
-    the ``pending`` jobs are and returns them."""
-    results: list = []
-    pending = set(range(n))
-    for k in range(n):
-        while progress is not None and k in pending:
-            done = [k] if is_done(k) else wait_some(pending)
-            for j in done:
-                pending.discard(j)
-                progress(size(j))
-        results.extend(get(k))
-    return results
-
-
 def _run_process_pool(
     config, scenes: list[SceneInput], workers: int, progress: Progress | None = None
 ) -> list[SceneResult]:
@@ -318,111 +264,3 @@ def _run_process_pool(
         _INHERITED.clear()
     pool.shutdown(wait=True)
     return results
-
-
-# ----------------------------------------------------------------------------- Ray
-
-
-def _ray_host_port(address: str) -> tuple[str, int] | None:
-    """(host, port) of a ``host:port`` / ``ray://host:port`` address, None for ``auto`` etc."""
-    text = address.removeprefix("ray://")
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit():
-        return None
-    return host.strip("[]") or "127.0.0.1", int(port)
-
-
-def probe_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
-    """Raise :class:`EasyPolyError` unless a TCP connection to ``address`` (``host:port`` or
-    ``ray://host:port``; other forms, e.g. ``auto``, pass) opens within ``timeout`` seconds."""
-    import socket
-
-    where = _ray_host_port(address)
-    if where is None:
-        return
-    try:
-        socket.create_connection(where, timeout=timeout).close()
-    except OSError as error:
-        reason = "timed out" if isinstance(error, TimeoutError) else error.strerror or error
-        raise EasyPolyError(
-            f"--address {address}: cannot reach a Ray cluster there ({reason}); "
-            "give the head node's host:port (ray start --head prints it)"
-        ) from None
-
-
-def _connect_ray(ray, address: str | None, timeout: float) -> None:
-    """``ray.init``; with an address, give up after ``timeout`` seconds with a clear error
-    (Ray itself retries a wrong address for ever)."""
-    if address is None:
-        ray.init(include_dashboard=False, log_to_driver=False)
-        return
-    probe_ray_address(address, timeout)
-    outcome: dict[str, BaseException] = {}
-
-    def init() -> None:
-        try:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        except BaseException as error:  # handed to the caller
-            outcome["error"] = error
-
-    import logging
-
-    def not_about_sigterm(record: logging.LogRecord) -> bool:  # ray.init off the main thread
-        return not str(record.msg).startswith("SIGTERM handler is not set")
-
-    worker_log = logging.getLogger("ray._private.worker")
-    worker_log.addFilter(not_about_sigterm)
-    thread = threading.Thread(target=init, name="easypoly-ray-connect", daemon=True)
-    thread.start()
-    thread.join(timeout)
-    worker_log.removeFilter(not_about_sigterm)
-    if thread.is_alive():
-        raise EasyPolyError(
-            f"--address {address}: no answer from a Ray cluster within {timeout:g} s (is it "
-            f"a Ray head's GCS port, running Ray {ray.__version__}?)"
-        )
-    if "error" in outcome:
-        error = outcome["error"]
-        if isinstance(error, Exception):
-            raise EasyPolyError(f"--address {address}: {type(error).__name__}: {error}") from error
-        raise error
-
-
-def _run_ray(
-    config,
-    scenes: list[SceneInput],
-    workers: int | None,
-    address: str | None,
-    connect_timeout: float = RAY_CONNECT_TIMEOUT,
-    progress: Progress | None = None,
-) -> list[SceneResult]:
-    try:
-        import ray
-    except ImportError as error:
-        raise MissingExtraError("ray", "--engine ray") from error
-    if not ray.is_initialized():
-        _connect_ray(ray, address, connect_timeout)
-    remote = ray.remote(_run_chunk)
-    config_ref = ray.put(config.to_dict())
-    chunks = _chunks(scenes, workers or len(scenes))
-    refs = [remote.remote(config_ref, chunk) for chunk in chunks]
-    try:
-        if progress is None:
-            return [result for part in ray.get(refs) for result in part]
-        finished: set[int] = set()
-        position = {ref: j for j, ref in enumerate(refs)}
-
-        def wait_some(pending: set[int]) -> list[int]:
-            done, _ = ray.wait([refs[j] for j in pending], num_returns=1)
-            finished.update(position[ref] for ref in done)
-            return [position[ref] for ref in done]
-
-        return _in_order(
-            len(refs), lambda j: ray.get(refs[j]), finished.__contains__, wait_some,
-            lambda j: len(chunks[j]), progress,
-        )  # fmt: skip
-    except ray.exceptions.RayTaskError as error:
-        cause = getattr(error, "cause", None)
-        if isinstance(cause, SceneError):
-            raise SceneError(cause.scene, cause.error, cause.worker_traceback) from None
-        raise

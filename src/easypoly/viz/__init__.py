@@ -11,7 +11,7 @@ draw on the Agg canvas (headless; a notebook shows the returned figure)::
   scene from :func:`load_nuscenes_scene` or :func:`load_kitti_sequence`;
 - :func:`split_errors`, :func:`plot_errors`, :func:`animate_errors`,
   :func:`plot_error_summary`: the fast evaluator's false positives, misses and identity
-  switches (:mod:`easypoly.viz.errors`);
+  switches (:mod:`easypoly.viz.outcomes`, drawn by :mod:`easypoly.viz.errors`);
 - :func:`metric_curves`, :func:`plot_curves`: per-class metric curves against the recall
   threshold (:mod:`easypoly.viz.curves`);
 - :func:`save_png`: write a figure (small palette PNG, atomically).
@@ -22,7 +22,8 @@ from easypoly.viz.animate import animate_errors, animate_scene
 from easypoly.viz.bev import layer, plot_frame
 from easypoly.viz.colors import track_colors
 from easypoly.viz.curves import metric_curves, plot_curves
-from easypoly.viz.errors import SplitErrors, plot_error_summary, plot_errors, split_errors
+from easypoly.viz.errors import plot_error_summary, plot_errors
+from easypoly.viz.outcomes import SplitErrors, split_errors
 from easypoly.viz.scene import FrameBoxes, SceneFrames, load_kitti_sequence, load_nuscenes_scene
 
 __all__ = [

@@ -17,7 +17,7 @@ from easypoly.errors import InputError
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from easypoly.viz.errors import SplitErrors
+    from easypoly.viz.outcomes import SplitErrors
     from easypoly.viz.scene import SceneFrames
 
 FORMATS = (".gif", ".mp4")
