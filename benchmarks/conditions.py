@@ -8,7 +8,10 @@ data needs (none so far):
   ``easypoly kitti to-nuscenes`` (2 Hz key frames, 20 s scenes, a world frame from ego poses
   estimated from the labels, detector-like velocities): PointRCNN's own detections, the same
   perturbed (localisation noise, misses, duplicates, clutter, score noise), and detections
-  simulated from the ground truth by the built-in detector model;
+  simulated from the ground truth by the built-in detector model; scored on the tracker boxes in
+  the camera's view only (``easypoly kitti crop-view``: KITTI labels exist only there, so a
+  coasting track beyond the view edge would count as a false positive that a 360-degree
+  dataset does not have);
 - ``synth``: the built-in synthetic world (``easypoly simulate``, default detector).
 
 ``part="train"`` gives the KITTI train sequences (``splits/train.seqmap``) and synthetic seed 10;
@@ -25,6 +28,7 @@ import numpy as np
 
 from easypoly.commands.track import scene_inputs
 from easypoly.config import load_config
+from easypoly.datasets.kitti.camera_view import crop_results
 from easypoly.datasets.nuscenes import load_split, read_detections, write_submission
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
 from easypoly.eval.nuscenes.fast_boxes import Prepared
@@ -48,6 +52,8 @@ class Condition:
     split: str
     detections: Path
     overrides: dict = field(default_factory=dict)
+    #: score only the tracker boxes in the KITTI camera's view (datasets.kitti.camera_view)
+    camera_view: bool = False
 
 
 def kitti_conditions(
@@ -76,6 +82,7 @@ def kitti_conditions(
             VERSION,
             split,
             out / f"detections_{lv}.json",
+            camera_view=True,
         )
         for lv in levels
     ]
@@ -191,7 +198,10 @@ class Runner:
         prepared boxes (for :func:`easypoly.eval.bootstrap.paired_bootstrap`)."""
         c = self.condition
         config = load_config(preset, {**c.overrides, **(overrides or {})})
-        tracks = assign_global_ids(run_scenes(config, self.scenes, engine="serial"))
+        results = run_scenes(config, self.scenes, engine="serial")
+        if c.camera_view:
+            results = crop_results(results, self.split)
+        tracks = assign_global_ids(results)
         path = Path(self._tmp.name) / "tracks.json"
         write_submission(path, self.split, tracks)
         return prepare(c.dataroot, c.version, c.split, path)

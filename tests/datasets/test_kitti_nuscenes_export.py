@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 from shared_data import KITTI, needs_kitti
 
+from easypoly.boxes import Boxes, quaternion_from_yaw, yaw_from_quaternion
+from easypoly.classes import class_id
 from easypoly.cli import main
 from easypoly.datasets.kitti import camera_to_ground, read_seqmap
+from easypoly.datasets.kitti.camera_view import HALF_FOV_DEG, in_camera_view
 from easypoly.datasets.kitti.files import KittiObjects
 from easypoly.datasets.kitti.nuscenes_export import export_benchmark
 from easypoly.datasets.kitti.nuscenes_layout import scene_chunks, scene_layout
@@ -293,6 +296,72 @@ def test_ground_truth_as_tracks_scores_amota_one(tiny: dict, tmp_path: Path) -> 
         assert metrics["label_metrics"]["amota"][name] == pytest.approx(1.0)
 
 
+def test_crop_view_drops_only_boxes_no_label_can_cover(tiny: dict, tmp_path: Path, capsys):
+    """The ground truth as tracks, plus one track coasting beside and one behind the camera
+    (where KITTI has no labels): cropped, the extra boxes are gone and AMOTA is 1 again."""
+    summary = _export(tiny, tmp_path / "out", levels=("clean",))
+    t = _tables(tmp_path / "out")
+    cat = {c["token"]: c["name"] for c in t["category"]}
+    inst = {i["token"]: cat[i["category_token"]] for i in t["instance"]}
+    pose = {e["token"]: e for e in t["ego_pose"]}
+    sample_pose = {d["sample_token"]: pose[d["ego_pose_token"]] for d in t["sample_data"]}
+    results = {s["token"]: [] for s in t["sample"]}
+    for a in t["sample_annotation"]:
+        if a["num_lidar_pts"] > 0:
+            results[a["sample_token"]].append(
+                {
+                    **{k: a[k] for k in ("sample_token", "translation", "size", "rotation")},
+                    "velocity": [0.0, 0.0],
+                    "tracking_id": a["instance_token"],
+                    "tracking_name": TRACKING_NAME[inst[a["instance_token"]]],
+                    "tracking_score": 0.9,
+                }
+            )
+    for token, boxes in results.items():
+        ego = sample_pose[token]
+        yaw = yaw_from_quaternion(np.array(ego["rotation"]))[0]
+        for name, (ahead, left) in {"beside": (2.0, 9.0), "behind": (-12.0, 1.0)}.items():
+            x, y = ego["translation"][0], ego["translation"][1]
+            x += ahead * np.cos(yaw) - left * np.sin(yaw)
+            y += ahead * np.sin(yaw) + left * np.cos(yaw)
+            boxes.append(
+                {
+                    "sample_token": token, "translation": [x, y, 0.0], "size": [1.9, 4.5, 1.6],
+                    "rotation": ego["rotation"], "velocity": [0.0, 0.0], "tracking_id": name,
+                    "tracking_name": "car", "tracking_score": 0.95,
+                }
+            )  # fmt: skip
+    path, cropped = tmp_path / "tracks.json", tmp_path / "cropped.json"
+    path.write_text(json.dumps({"meta": DEFAULT_META, "results": results}))
+    common = ["--dataroot", str(summary.dataroot), "--split", summary.split]
+    args = ["kitti", "crop-view", *common, "--results", str(path), "--out", str(cropped)]
+    assert main(args) == 0
+    n = sum(len(b) for b in results.values())
+    assert f"{n - 2 * len(results)} of {n} boxes in the camera's view" in capsys.readouterr().out
+    before = evaluate_fast(summary.dataroot, summary.version, summary.split, path)
+    after = evaluate_fast(summary.dataroot, summary.version, summary.split, cropped)
+    assert before["label_metrics"]["amota"]["car"] < 1.0
+    assert after["amota"] == pytest.approx(1.0)
+
+
+def test_in_camera_view_is_the_wedge_ahead_within_the_half_angle() -> None:
+    # ego at (10, 5) heading +y; boxes 1 x 1 m, axis-aligned
+    centres = [(10.0, 25.0), (10.0, -5.0), (30.0, 6.0), (28.65, 25.0), (10.5, 4.8)]
+    boxes = Boxes.from_arrays(
+        center=[[x, y, 0.0] for x, y in centres],
+        size=[[1.0, 1.0, 1.0]] * len(centres),
+        yaw=[0.0] * len(centres),
+        label=[class_id("car")] * len(centres),
+    )
+    rotation = quaternion_from_yaw(np.array([np.pi / 2]))[0]
+    got = in_camera_view(boxes, np.array([10.0, 5.0, 0.0]), rotation)
+    # ahead; behind; beside (1 m ahead, 20 m right); 43 deg off but a corner at 41.5 deg;
+    # around the camera (a corner ahead and in view)
+    assert got.tolist() == [True, False, False, True, True]
+    assert in_camera_view(Boxes.empty(), np.zeros(3), rotation).shape == (0,)
+    assert HALF_FOV_DEG > np.degrees(CAMERA_HALF_FOV)  # the widest KITTI edge
+
+
 def test_cli_converts_then_tracks_and_evaluates(tiny: dict, tmp_path: Path, capsys) -> None:
     out = tmp_path / "nus"
     args = [
@@ -469,6 +538,23 @@ def test_real_val_split_converts_and_the_devkit_loads_it(tmp_path: Path) -> None
     assert all(f < 0.3 for f in summary.beyond_range.values())
     clean, hard = (summary.detections[lv][1] for lv in ("clean", "hard"))
     assert summary.samples < clean < hard
+    # every ground-truth box is in the camera's view (the crop drops no labelled object)
+    tables = _tables(tmp_path / "val")
+    pose = {e["token"]: e for e in tables["ego_pose"]}
+    sample_pose = {d["sample_token"]: pose[d["ego_pose_token"]] for d in tables["sample_data"]}
+    by_sample: dict[str, list] = {}
+    for a in tables["sample_annotation"]:
+        by_sample.setdefault(a["sample_token"], []).append(a)
+    for token, anns in by_sample.items():
+        boxes = Boxes.from_arrays(
+            center=[a["translation"] for a in anns],
+            size=[a["size"] for a in anns],
+            yaw=yaw_from_quaternion(np.array([a["rotation"] for a in anns])),
+            label=[class_id("car")] * len(anns),
+        )
+        ego = sample_pose[token]
+        visible = in_camera_view(boxes, np.array(ego["translation"]), np.array(ego["rotation"]))
+        assert visible.all(), (token, [anns[i]["translation"] for i in np.flatnonzero(~visible)])
     # The official devkit on the smallest val sequence (0012: 78 frames, one scene).
     pytest.importorskip("motmetrics")
     from easypoly.eval.nuscenes.official import evaluate_official

@@ -47,6 +47,17 @@ def test_scales_are_clamped():
     )
 
 
+def test_factors_that_do_not_accumulate_scale_the_configured_noise():
+    an = AdaptiveNoise(accumulate=False)
+    s = np.ones(3)
+    for _ in range(20):
+        s = an.adapt_q(s, np.array([0.0, 5.0, 50.0]))
+    np.testing.assert_allclose(s, [0.9, 1.0, 1.1])
+    res = np.zeros((3, 5))
+    res[:, 0] = [0.5, 3.0, 6.0]
+    np.testing.assert_allclose(an.adapt_r(np.array([0.2, 0.9, 4.0]), res), [0.9, 1.0, 1.1])
+
+
 def _group(model, n=3):
     b = np.zeros((n, 7))
     b[:, 0] = np.arange(n) * 10.0

@@ -60,6 +60,7 @@ def _close(a, b):
         {},
         {"adaptive": None, "confidence_weighting": False, "flip_heading": False},
         {"adaptive": AdaptiveNoise(scale_min=None, scale_max=None, r_low=3.0)},
+        {"adaptive": AdaptiveNoise(r_low=3.0, q_low=4.0, accumulate=False)},
         {"weight_floor": 0.4},
     ],
 )

@@ -22,6 +22,11 @@ prints the KITTI 3D MOT figures (AB3DMOT protocol) per class and HOTA for car an
 seqmap's sequences into a nuScenes-format dataroot (version ``v1.0-kitti``, split
 ``kitti_<seqmap stem>``) plus ``OUT/detections_<level>.json`` for the levels clean, hard and
 model, for ``easypoly track`` / ``eval`` (see :mod:`easypoly.datasets.kitti.nuscenes_export`).
+
+``easypoly kitti crop-view --dataroot DIR --split NAME --results FILE --out FILE`` writes a
+tracking submission on such a dataroot without the boxes wholly outside the KITTI camera's view,
+where no label can exist, for ``easypoly eval`` and ``--official`` (see
+:mod:`easypoly.datasets.kitti.camera_view`).
 """
 
 from __future__ import annotations
@@ -166,11 +171,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "like noise (PointRCNN estimates none); none: velocity 0",
     )
 
+    crop = sub.add_parser(
+        "crop-view",
+        help="drop the tracks outside the camera's view of a KITTI-derived submission",
+        description=__doc__,
+    )
+    crop.add_argument("--dataroot", required=True, help="dataroot of easypoly kitti to-nuscenes")
+    crop.add_argument("--version", default=None, help="table version (default v1.0-kitti)")
+    crop.add_argument("--split", required=True, help="split name, e.g. kitti_val")
+    crop.add_argument("--results", required=True, help="tracking submission (JSON) to crop")
+    crop.add_argument("--out", required=True, help="cropped submission to write")
+
 
 def run(args: argparse.Namespace) -> int:
     """Run the chosen sub-command."""
-    commands = {"track": _track, "eval": _eval, "to-nuscenes": _to_nuscenes}
+    commands = {
+        "track": _track,
+        "eval": _eval,
+        "to-nuscenes": _to_nuscenes,
+        "crop-view": _crop_view,
+    }
     return commands[args.kitti_command](args)
+
+
+def _crop_view(args: argparse.Namespace) -> int:
+    from easypoly.datasets.kitti.camera_view import crop_samples
+    from easypoly.datasets.kitti.nuscenes_export import VERSION
+    from easypoly.datasets.nuscenes import load_split, read_submission, write_submission
+    from easypoly.io_utils import check_input_file, check_output_file
+
+    check_input_file(args.results, "--results")
+    check_output_file(args.out, "--out")
+    split = load_split(args.dataroot, args.version or VERSION, args.split)
+    submission = read_submission(args.results, split)
+    cropped = crop_samples(submission.by_sample, split)
+    before = sum(len(t) for t in submission.by_sample.values())
+    after = sum(len(t) for t in cropped.values())
+    write_submission(args.out, split, cropped, meta=submission.meta or None)
+    print(f"{after} of {before} boxes in the camera's view -> {args.out}")
+    return 0
 
 
 def _to_nuscenes(args: argparse.Namespace) -> int:

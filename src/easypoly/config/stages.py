@@ -214,6 +214,9 @@ class DMMConfig(_Section):
     q_high: NonNegFloat = 10.0
     scale_min: PositiveFloat | None = 0.1
     scale_max: PositiveFloat | None = 10.0
+    #: the factors compound from step to step (within the clamp); false: each step scales the
+    #: configured R and Q by its own factor alone (the paper's "R is the original R")
+    accumulate: bool = True
 
     @model_validator(mode="after")
     def _ordered(self) -> DMMConfig:

@@ -14,8 +14,8 @@ and run as plain Python when numba is absent (correct but slow:
 ``var`` (I,) holds the variances of the model's noise inputs and ``qdiag`` (S,) a fixed
 diagonal Q replacing them (empty: not used); ``params`` (P,) the model's
 :meth:`~easypoly.motion.base.MotionModel.kernel_params`; ``length`` (N,) box lengths (m), or
-empty when the model does not read them; ``adapt`` (7,) is ``[enabled, decrease, increase,
-low, high, scale_min, scale_max]``.
+empty when the model does not read them; ``adapt`` (8,) is ``[enabled, decrease, increase,
+low, high, scale_min, scale_max, accumulate]``.
 """
 
 from __future__ import annotations
@@ -122,20 +122,31 @@ _TWO_PI = 2.0 * math.pi
 
 
 def adapt_array(
-    enabled: bool, decrease: float, increase: float, low: float, high: float, smin, smax
+    enabled: bool,
+    decrease: float,
+    increase: float,
+    low: float,
+    high: float,
+    smin,
+    smax,
+    accumulate: bool = True,
 ) -> np.ndarray:
     """The ``adapt`` parameter vector (None bounds become -inf / +inf)."""
     lo = -np.inf if smin is None else smin
     hi = np.inf if smax is None else smax
-    return np.array([1.0 if enabled else 0.0, decrease, increase, low, high, lo, hi])
+    on = 1.0 if enabled else 0.0
+    return np.array([on, decrease, increase, low, high, lo, hi, 1.0 if accumulate else 0.0])
 
 
 @njit
 def _adapted(scale, metric, adapt):
-    """``scale`` times the decrease / increase factor of ``adapt`` as ``metric`` is below / above
-    its thresholds, clamped to the adapt bounds (``scale`` unchanged when adapting is off)."""
+    """``scale`` (1 when the factors do not accumulate) times the decrease / increase factor of
+    ``adapt`` as ``metric`` is below / above its thresholds, clamped to the adapt bounds
+    (``scale`` unchanged when adapting is off)."""
     if adapt[0] <= 0.0:
         return scale
+    if adapt[7] <= 0.0:
+        scale = 1.0
     if metric < adapt[3]:
         scale = scale * adapt[1]
     elif metric > adapt[4]:

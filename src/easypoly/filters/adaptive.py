@@ -9,7 +9,9 @@ Euclidean norm of the measurement residual is below ``r_low`` (1.0) and by ``r_i
 components, "assumed to be velocity components". Applied every step, ``R_new = 0.9 R``
 compounds without limit over a long track (0.9^50 ~ 0.005); here the scales are clamped to
 ``[scale_min, scale_max]`` (default [0.1, 10]; None disables a bound), so a track can at most
-trust or doubt its model ten times more than configured.
+trust or doubt its model ten times more than configured. With ``accumulate=False`` the factors
+do not compound: each step scales the configured R and Q by that step's factor alone (0.9, 1
+or 1.1), the literal reading of the paper's "R is the original measurement noise covariance".
 
 Order inside a step: the residual norm (or the speed of the state before prediction) first
 updates the scale, and the updated scale is used in that same update (prediction).
@@ -47,6 +49,7 @@ class AdaptiveNoise:
     q_high: float = 10.0
     scale_min: float | None = 0.1
     scale_max: float | None = 10.0
+    accumulate: bool = True
 
     def __post_init__(self) -> None:
         factors = (self.r_decrease, self.r_increase, self.q_decrease, self.q_increase)
@@ -62,7 +65,8 @@ class AdaptiveNoise:
 
     def _step(self, scale, metric, low, high, down, up) -> np.ndarray:
         factor = np.where(metric < low, down, np.where(metric > high, up, 1.0))
-        out = np.asarray(scale, dtype=np.float64) * factor
+        base = np.asarray(scale, dtype=np.float64) if self.accumulate else 1.0
+        out = base * factor
         if self.scale_min is not None or self.scale_max is not None:
             out = np.clip(out, self.scale_min, self.scale_max)
         return out
@@ -118,7 +122,7 @@ class TrackFilter:
         qdiag = model.fixed_variances("q")
         an = self.adaptive if self.adaptive is not None else AdaptiveNoise()
         on = self.adaptive is not None
-        lim = (an.scale_min, an.scale_max)
+        lim = (an.scale_min, an.scale_max, an.accumulate)
         spec = (
             *_kernels.specialised(type(model), var.shape[0]),
             var,
