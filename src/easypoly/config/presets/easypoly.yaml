@@ -78,13 +78,19 @@ association:
     threshold: 1.43
 
 lifecycle:
-  # Free: Fast-Poly's death thresholds x 1.4; unmatched tracks output for 1 frame; a matched
-  # track takes its detection's score (the count part of the score comes from hits_tau)
+  # Free: Fast-Poly's death thresholds x 1.4; a matched track takes its detection's score (the
+  # count part of the score comes from hits_tau)
   death:
     threshold:
       {bicycle: 0.056, bus: 0.112, car: 0.056, motorcycle: 0.056, pedestrian: 0.14,
        trailer: 0.056, truck: 0.056}
-  punish_num: 1
+  # unmatched tracks are output for 2 frames (Fast-Poly: 1), their scores decayed each frame.
+  # The search saw the KITTI levels scored with coasted boxes beyond the camera's view as false
+  # positives (no KITTI label exists there) and chose 1; scored in the camera's view
+  # (datasets/kitti/camera_view.py), the robust_check rule (objective +0.5, pedestrian gain not
+  # lower; train only) took 2: objective +5.27 -> +7.04, pedestrian gain +7.9 -> +10.1 (3: +7.10;
+  # on top of 2, coast and Fast-Poly's max_age gave +0.30 each, not taken)
+  punish_num: 2
   score_update: detection
   # addition: output score x (1 - exp(-hits / 1.3)): tracks with one or two hits, most of
   # them false positives, rank below established ones in AMOTA's threshold sweep
