@@ -271,9 +271,8 @@ def test_velocity_central_differences() -> None:
     assert v.tolist() == [2.0, 4.0, 8.0, 10.0, 0.0, 0.0]
 
 
-def test_ground_truth_as_tracks_scores_amota_one(tiny: dict, tmp_path: Path) -> None:
-    summary = _export(tiny, tmp_path / "out", levels=("clean",))
-    t = _tables(tmp_path / "out")
+def _truth_as_tracks(t: dict[str, list]) -> dict[str, list]:
+    """Submission results of the ground truth with points: one track per instance, score 0.9."""
     cat = {c["token"]: c["name"] for c in t["category"]}
     inst = {i["token"]: cat[i["category_token"]] for i in t["instance"]}
     results = {s["token"]: [] for s in t["sample"]}
@@ -288,6 +287,12 @@ def test_ground_truth_as_tracks_scores_amota_one(tiny: dict, tmp_path: Path) -> 
                     "tracking_score": 0.9,
                 }
             )
+    return results
+
+
+def test_ground_truth_as_tracks_scores_amota_one(tiny: dict, tmp_path: Path) -> None:
+    summary = _export(tiny, tmp_path / "out", levels=("clean",))
+    results = _truth_as_tracks(_tables(tmp_path / "out"))
     path = tmp_path / "gt_tracks.json"
     path.write_text(json.dumps({"meta": DEFAULT_META, "results": results}))
     metrics = evaluate_fast(tmp_path / "out", summary.version, summary.split, path)
@@ -301,22 +306,9 @@ def test_crop_view_drops_only_boxes_no_label_can_cover(tiny: dict, tmp_path: Pat
     (where KITTI has no labels): cropped, the extra boxes are gone and AMOTA is 1 again."""
     summary = _export(tiny, tmp_path / "out", levels=("clean",))
     t = _tables(tmp_path / "out")
-    cat = {c["token"]: c["name"] for c in t["category"]}
-    inst = {i["token"]: cat[i["category_token"]] for i in t["instance"]}
     pose = {e["token"]: e for e in t["ego_pose"]}
     sample_pose = {d["sample_token"]: pose[d["ego_pose_token"]] for d in t["sample_data"]}
-    results = {s["token"]: [] for s in t["sample"]}
-    for a in t["sample_annotation"]:
-        if a["num_lidar_pts"] > 0:
-            results[a["sample_token"]].append(
-                {
-                    **{k: a[k] for k in ("sample_token", "translation", "size", "rotation")},
-                    "velocity": [0.0, 0.0],
-                    "tracking_id": a["instance_token"],
-                    "tracking_name": TRACKING_NAME[inst[a["instance_token"]]],
-                    "tracking_score": 0.9,
-                }
-            )
+    results = _truth_as_tracks(t)
     for token, boxes in results.items():
         ego = sample_pose[token]
         yaw = yaw_from_quaternion(np.array(ego["rotation"]))[0]

@@ -203,6 +203,32 @@ def test_rescoring_gives_every_box_the_track_score_of_its_matched_boxes(mode, ex
         assert out[(0, 1)][3] == pytest.approx(0.0 if mode == "length" else 0.3)
 
 
+def test_extended_heads_go_back_at_the_first_box_velocity_and_stop_at_the_scene_start():
+    rows = [(f, 4, 2.0 * f, -1.0, 0.1, 0.8, True) for f in range(3, 7)]
+    rows += [(f, 9, 5.0, 5.0, 0.2, 0.6, True) for f in range(1, 4)]
+    frames = scene(rows, 7)
+    frames = [
+        TrackBoxes(tb.boxes.replace(velocity=np.where(tb.ids[:, None] == 4, [4.0, 0.0], 0.0)),
+                   tb.ids, tb.matched)
+        for tb in frames
+    ]  # fmt: skip
+    times = 0.5 * np.arange(7)
+    out = by_key(postprocess(frames, times, OfflineParams(extend_head=2)))
+    before = by_key(frames)
+    assert {k: v for k, v in out.items() if k in before} == before
+    added = {k: v for k, v in out.items() if k not in before}
+    # track 4 starts at frame 3 (x 6, vx 4 m/s): x 4 at frame 2, 2 at frame 1; track 9 starts
+    # at frame 1 and gets only frame 0; the added boxes are predictions with the first score
+    assert sorted(added) == [(0, 9), (1, 4), (2, 4)]
+    np.testing.assert_allclose([added[(2, 4)][0], added[(1, 4)][0]], [4.0, 2.0])
+    assert added[(0, 9)][:4] == pytest.approx((5.0, 5.0, 0.2, 0.6))
+    assert not any(v[4] for v in added.values())
+    assert all(
+        np.all(np.diff(tb.ids) > 0)
+        for tb in postprocess(frames, times, OfflineParams(extend_head=2))
+    )
+
+
 def test_empty_frames_and_single_box_tracks():
     params = OfflineParams(smoothing=SMOOTH, max_gap=3, prune_min_length=2, rescore="mean")
     empty = scene([], 4)

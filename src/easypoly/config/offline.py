@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Literal
 
 from easypoly.config.fields import (
+    NonNegInt,
     PositiveFloat,
     PositiveFloatPerClass,
     PositiveInt,
@@ -79,6 +80,8 @@ class OfflineConfig(_Section):
     gaps: OfflineGapsConfig = OfflineGapsConfig()
     prune: OfflinePruneConfig = OfflinePruneConfig()
     rescore: OfflineRescoreConfig = OfflineRescoreConfig()
+    #: boxes added before each track's first one, extrapolated back at its velocity (0: none)
+    extend_head: NonNegInt = 0
 
     def params(self, classes: tuple[str, ...]) -> OfflineParams:
         """The :class:`easypoly.offline.OfflineParams` for ``classes`` (whatever ``enabled``)."""
@@ -104,4 +107,5 @@ class OfflineConfig(_Section):
             trim_tail=self.prune.enabled and self.prune.trim_tail,
             rescore=self.rescore.mode,
             rescore_length_scale=self.rescore.length_scale,
+            extend_head=self.extend_head,
         )

@@ -19,10 +19,17 @@ switched by :class:`OfflineParams`, in this order:
    values too. Boxes before the first matched box (the tracker confirms tracks on a match, so
    it outputs none) are left as they are. w, l, h become the track's median over its matched boxes;
 4. **rescore**: every box of a track gets one score from its matched boxes' scores
-   (:data:`RESCORE_MODES`).
+   (:data:`RESCORE_MODES`);
+5. **extend heads**: each track gets ``extend_head`` boxes (``matched=False``) in the frames
+   before its first one (not before the scene's first frame), extrapolated back from its first
+   box at that box's velocity (centre x, y; z, size, heading and score as the first box's):
+   the tracker starts a track on its first detection, and a detector that reports an object
+   late usually missed it in the frames before, as it misses it in a track's tail, which the
+   tracker covers online (``lifecycle.punish_num``).
 
-The result never has a box of a track outside its first..last frame; ids, labels and the
-``matched`` flag of existing boxes are kept. Rows of each frame come out sorted by id.
+Without ``extend_head`` the result never has a box of a track outside its first..last frame;
+ids, labels and the ``matched`` flag of existing boxes are kept. Rows of each frame come out
+sorted by id.
 """
 
 from __future__ import annotations
@@ -95,7 +102,8 @@ class OfflineParams:
     ``smoothing``: None = off. ``max_gap``: longest gap filled, in frames (0 = off).
     ``prune_min_length`` (matched boxes; 0 = off) and ``prune_min_score``; ``trim_tail``: drop
     the predicted boxes after each track's last matched box. ``rescore``: a key of
-    :data:`RESCORE_MODES` or ``"none"``; ``rescore_length_scale`` in frames.
+    :data:`RESCORE_MODES` or ``"none"``; ``rescore_length_scale`` in frames. ``extend_head``:
+    frames added before each track's first box (0 = off).
     """
 
     smoothing: SmoothingParams | None = None
@@ -106,6 +114,7 @@ class OfflineParams:
     trim_tail: bool = False
     rescore: str = "none"
     rescore_length_scale: float = 20.0
+    extend_head: int = 0
 
     def __post_init__(self) -> None:
         if self.rescore != "none" and self.rescore not in RESCORE_MODES:
@@ -189,14 +198,49 @@ def postprocess(
     if params.rescore != "none":
         score = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)[cells.track]
     out = np.flatnonzero(emit)
-    out = out[np.lexsort((cells.track[out], cells.frame[out]))]
+    out_frame, out_track = cells.frame[out], cells.track[out]
     result = TrackBoxes(
-        Boxes(center[out], size[out], wrap_angle(yaw[out]), velocity[out], score[out], label[out]),
-        uid[cells.track[out]],
+        Boxes(center[out], size[out], yaw[out], velocity[out], score[out], label[out]),
+        uid[out_track],
         is_matched[out],
     )
-    bounds = np.searchsorted(cells.frame[out], np.arange(len(frames) + 1)).tolist()
+    if params.extend_head > 0:  # a track's first cell is present, so emitted
+        first = np.searchsorted(out, cells.start[:-1])
+        head, head_frame = _heads(result, out_frame, first, times, params.extend_head)
+        result = TrackBoxes(
+            Boxes.concat([result.boxes, head.boxes]),
+            np.concatenate([result.ids, head.ids]),
+            np.concatenate([result.matched, head.matched]),
+        )
+        out_frame = np.concatenate([out_frame, head_frame])
+    order = np.lexsort((result.ids, out_frame))
+    out_frame = out_frame[order]
+    result = result.take(order)
+    result = TrackBoxes(
+        result.boxes.replace(yaw=wrap_angle(result.boxes.yaw)), result.ids, result.matched
+    )
+    bounds = np.searchsorted(out_frame, np.arange(len(frames) + 1)).tolist()
     return tuple(result.take(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True))
+
+
+def _heads(
+    rows: TrackBoxes, frame: np.ndarray, first_cell: np.ndarray, times: np.ndarray, n: int
+) -> tuple[TrackBoxes, np.ndarray]:
+    """Up to ``n`` boxes before each track's first box, at constant velocity, and their frames.
+
+    ``rows``: the emitted boxes in cell order (tracks in id order, frames in order), ``frame``
+    their frames, ``first_cell`` (K,) the index in ``rows`` of each track's first box."""
+    step = np.arange(1, n + 1)
+    at = np.repeat(first_cell, n)
+    new_frame = frame[at] - np.tile(step, first_cell.size)
+    keep = new_frame >= 0
+    at, new_frame = at[keep], new_frame[keep]
+    boxes = rows.boxes.take(at)
+    back = (times[frame[at]] - times[new_frame])[:, None] * boxes.velocity
+    center = boxes.center.copy()
+    center[:, :2] -= back
+    head = TrackBoxes(boxes.replace(center=center), rows.ids[at], np.zeros(at.size, dtype=bool))
+    return head, new_frame
 
 
 def _stats(score: np.ndarray, matched: np.ndarray, track: np.ndarray, k: int) -> TrackStats:
