@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from scenes import make_scene
 
-from easypoly.config import load_config
+from easypoly.classes import class_id
+from easypoly.config import config_from_dict, load_config
 from easypoly.errors import EasyPolyError
 from easypoly.pipeline.chunks import _chunks
 from easypoly.pipeline.executors import SceneError, run_scenes
@@ -78,6 +80,20 @@ def test_ray_output_identical_to_serial_and_errors_name_the_scene(scenes):
         with pytest.raises(SceneError, match="scene scene-broken: InputError") as info:
             run_scenes(config, [scenes[0], broken_scene()], engine="ray")
         assert info.value.scene == "scene-broken"
+        # a class new to the vocabulary: the workers register it from the config they receive
+        # and give it the driver's id
+        renamed = config_from_dict({"classes": ["automobile", "pedestrian"]})
+        car, automobile = class_id("car"), class_id("automobile")
+        relabelled = [
+            SceneInput(s.name, s.sample_tokens, s.timestamps, tuple(
+                b.replace(label=np.where(b.label == car, automobile, b.label)) for b in s.frames
+            ))
+            for s in scenes
+        ]  # fmt: skip
+        serial = run_scenes(renamed, relabelled, engine="serial")
+        assert any(automobile in f.boxes.label for r in serial for f in r.tracks)
+        remote = run_scenes(renamed, relabelled, engine="ray", workers=2)
+        assert canonical(remote) == canonical(serial)
     finally:
         ray.shutdown()
 
