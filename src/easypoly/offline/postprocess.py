@@ -198,10 +198,10 @@ def postprocess(
     if params.rescore != "none":
         score = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)[cells.track]
     out = np.flatnonzero(emit)
-    out_frame, out_track = cells.frame[out], cells.track[out]
+    out_frame = cells.frame[out]
     result = TrackBoxes(
-        Boxes(center[out], size[out], yaw[out], velocity[out], score[out], label[out]),
-        uid[out_track],
+        Boxes(center[out], size[out], wrap_angle(yaw[out]), velocity[out], score[out], label[out]),
+        uid[cells.track[out]],
         is_matched[out],
     )
     if params.extend_head > 0:  # a track's first cell is present, so emitted
@@ -214,11 +214,7 @@ def postprocess(
         )
         out_frame = np.concatenate([out_frame, head_frame])
     order = np.lexsort((result.ids, out_frame))
-    out_frame = out_frame[order]
-    result = result.take(order)
-    result = TrackBoxes(
-        result.boxes.replace(yaw=wrap_angle(result.boxes.yaw)), result.ids, result.matched
-    )
+    out_frame, result = out_frame[order], result.take(order)
     bounds = np.searchsorted(out_frame, np.arange(len(frames) + 1)).tolist()
     return tuple(result.take(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True))
 
