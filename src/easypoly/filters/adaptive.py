@@ -122,7 +122,7 @@ class TrackFilter:
         qdiag = model.fixed_variances("q")
         an = self.adaptive if self.adaptive is not None else AdaptiveNoise()
         on = self.adaptive is not None
-        lim = (an.scale_min, an.scale_max, an.accumulate)
+        clamp = (an.scale_min, an.scale_max)
         spec = (
             *_kernels.specialised(type(model), var.shape[0]),
             var,
@@ -132,8 +132,12 @@ class TrackFilter:
             model.needs_length("update"),
             model.yaw_index,
             model.yaw_meas_index,
-            _kernels.adapt_array(on, an.q_decrease, an.q_increase, an.q_low, an.q_high, *lim),
-            _kernels.adapt_array(on, an.r_decrease, an.r_increase, an.r_low, an.r_high, *lim),
+            _kernels.adapt_array(
+                on, an.q_decrease, an.q_increase, an.q_low, an.q_high, *clamp, an.accumulate
+            ),
+            _kernels.adapt_array(
+                on, an.r_decrease, an.r_increase, an.r_low, an.r_high, *clamp, an.accumulate
+            ),
             model.R[None],
         )
         object.__setattr__(self, "_spec", spec)
