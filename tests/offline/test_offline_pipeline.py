@@ -44,6 +44,7 @@ def test_config_section_defaults_and_validation():
     params = load_config("easypoly", OFFLINE).offline.params(config.classes)
     assert params.smoothing is not None and params.max_gap == 8
     assert params.prune_min_length == 2 and params.trim_tail and params.rescore == "output"
+    assert (params.recover.head_frames, params.recover.tail_frames) == (8, 0)
     assert params.smoothing.accel_noise == {name: 2.0 for name in config.classes}
     off = load_config(
         "easypoly",
@@ -62,7 +63,9 @@ def test_run_scene_applies_postprocess_after_tracking():
     online = run_scene(load_config("easypoly"), scene)
     config = load_config("easypoly", OFFLINE)
     offline = run_scene(config, scene)
-    expected = postprocess(online.tracks, scene.timestamps, config.offline.params(config.classes))
+    expected = postprocess(
+        online.tracks, scene.timestamps, config.offline.params(config.classes), scene.frames
+    )
     want = SceneResult(online.name, online.sample_tokens, expected, online.num_ids)
     assert canonical([offline]) == canonical([want])
     assert offline.num_ids == online.num_ids

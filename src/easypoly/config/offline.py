@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Literal
 
+import numpy as np
+
 from easypoly.config.fields import (
     NonNegInt,
     PositiveFloat,
@@ -71,6 +73,25 @@ class OfflineRescoreConfig(_Section):
     length_scale: PositiveFloat = 20.0
 
 
+class OfflineRecoverConfig(_Section):
+    """The scene's detections the tracker left unused, taken into tracks before their first box
+    and after their last one (easypoly.offline.recover): each track is walked back (``head``
+    frames at most) and forward (``tail``) at its velocity, taking at each frame the nearest
+    unused detection of its class within ``gate`` metres, until more than ``max_miss`` frames
+    in a row have none. Head 8, gate 3 m, no tail: chosen on the train conditions
+    (benchmarks/robust_check.py: offline objective +7.06 without recovery, +7.21 at head 4 and
+    gate 2 m, +7.70 at head 8 or 16 and gate 3 m, +6.94 at gate 4 m, +7.58 with tail 8)."""
+
+    enabled: bool = True
+    head: NonNegInt = 8
+    tail: NonNegInt = 0
+    #: BEV centre distance (m) from the track's predicted centre
+    gate: PositiveFloatPerClass = 3.0
+    #: detections scored below are not used
+    min_score: Threshold = 0.0
+    max_miss: NonNegInt = 1
+
+
 class OfflineConfig(_Section):
     """Post-processing of each whole scene after tracking (easypoly.offline), for offline use
     such as auto-labelling; off by default (the tracker is online)."""
@@ -80,12 +101,14 @@ class OfflineConfig(_Section):
     gaps: OfflineGapsConfig = OfflineGapsConfig()
     prune: OfflinePruneConfig = OfflinePruneConfig()
     rescore: OfflineRescoreConfig = OfflineRescoreConfig()
+    recover: OfflineRecoverConfig = OfflineRecoverConfig()
     #: boxes added before each track's first one, extrapolated back at its velocity (0: none)
     extend_head: NonNegInt = 0
 
     def params(self, classes: tuple[str, ...]) -> OfflineParams:
         """The :class:`easypoly.offline.OfflineParams` for ``classes`` (whatever ``enabled``)."""
-        from easypoly.offline import OfflineParams, SmoothingParams
+        from easypoly.classes import CLASS_ID
+        from easypoly.offline import OfflineParams, RecoverParams, SmoothingParams
 
         s = self.smoothing
         smoothing = None
@@ -98,6 +121,13 @@ class OfflineConfig(_Section):
                 z_accel_noise=s.z_accel_noise,
                 z_std=s.z_std,
             )
+        r = self.recover
+        recover = None
+        if r.enabled and (r.head or r.tail):
+            gate = np.full(len(CLASS_ID), np.inf)
+            for name, value in r.gate.resolve(classes).items():
+                gate[CLASS_ID[name]] = value
+            recover = RecoverParams(r.head, r.tail, gate, r.min_score, r.max_miss)
         return OfflineParams(
             smoothing=smoothing,
             max_gap=self.gaps.max_gap if self.gaps.enabled else 0,
@@ -108,4 +138,5 @@ class OfflineConfig(_Section):
             rescore=self.rescore.mode,
             rescore_length_scale=self.rescore.length_scale,
             extend_head=self.extend_head,
+            recover=recover,
         )

@@ -8,6 +8,9 @@ switched by :class:`OfflineParams`, in this order:
    matched-box score below ``prune_min_score`` is removed; with ``trim_tail``, the predicted
    boxes a track was output with after its last matched box go too (online they bridge a
    missed detection, but no detection came back: the object had gone or the track was lost);
+   then, with ``recover`` (:mod:`easypoly.offline.recover`), each track is walked back from its
+   first box and forward from its last one, taking the unused detections on its way (matched
+   boxes: measurements for the smoother);
 2. **fill gaps**: a track absent for at most ``max_gap`` frames between two of its boxes gets a
    box in each of them (``matched=False``): linear in time for centre, size and velocity,
    shortest arc for the heading, score ``gap_score_scale`` x the lower of the two around it;
@@ -27,7 +30,8 @@ switched by :class:`OfflineParams`, in this order:
    late usually missed it in the frames before, as it misses it in a track's tail, which the
    tracker covers online (``lifecycle.punish_num``).
 
-Without ``extend_head`` the result never has a box of a track outside its first..last frame;
+Without ``recover`` and ``extend_head`` the result never has a box of a track outside its
+first..last frame;
 ids, labels and the ``matched`` flag of existing boxes are kept. Rows of each frame come out
 sorted by id.
 """
@@ -41,6 +45,7 @@ import numpy as np
 
 from easypoly.boxes import Boxes, wrap_angle
 from easypoly.classes import class_names
+from easypoly.offline.recover import RecoverParams, recover
 from easypoly.offline.smoothing import rts_constant_velocity, unwrap_masked
 from easypoly.tracks import TrackBoxes
 
@@ -103,7 +108,7 @@ class OfflineParams:
     ``prune_min_length`` (matched boxes; 0 = off) and ``prune_min_score``; ``trim_tail``: drop
     the predicted boxes after each track's last matched box. ``rescore``: a key of
     :data:`RESCORE_MODES` or ``"none"``; ``rescore_length_scale`` in frames. ``extend_head``:
-    frames added before each track's first box (0 = off).
+    frames added before each track's first box (0 = off). ``recover``: None = off.
     """
 
     smoothing: SmoothingParams | None = None
@@ -115,6 +120,7 @@ class OfflineParams:
     rescore: str = "none"
     rescore_length_scale: float = 20.0
     extend_head: int = 0
+    recover: RecoverParams | None = None
 
     def __post_init__(self) -> None:
         if self.rescore != "none" and self.rescore not in RESCORE_MODES:
@@ -137,7 +143,10 @@ class _Cells:
 
 
 def postprocess(
-    frames: Sequence[TrackBoxes], timestamps: np.ndarray, params: OfflineParams
+    frames: Sequence[TrackBoxes],
+    timestamps: np.ndarray,
+    params: OfflineParams,
+    detections: Sequence[Boxes] | None = None,
 ) -> tuple[TrackBoxes, ...]:
     """The scene's tracks after the offline steps (module docstring).
 
@@ -145,6 +154,7 @@ def postprocess(
         frames: T TrackBoxes, one per frame; (frame, id) pairs must be unique.
         timestamps: (T,) seconds, strictly increasing.
         params: which steps run, and how.
+        detections: T Boxes, the tracker's input per frame (needed by ``params.recover``).
 
     Returns:
         T TrackBoxes with the input's ids (those of pruned tracks gone), rows sorted by id.
@@ -169,9 +179,22 @@ def postprocess(
         last = np.full(uid.size, -1)
         np.maximum.at(last, track[matched], frame[matched])
         keep &= frame <= last[track]
-    if not keep.all():
-        output = stats.output[track][keep]  # the tracker's track means survive the cuts
+    changed = not keep.all()
+    if changed:
         boxes, ids, matched, frame = boxes.take(keep), ids[keep], matched[keep], frame[keep]
+    if params.recover is not None:
+        if detections is None or len(detections) != len(frames):
+            raise ValueError("offline recovery needs the scene's detections, one Boxes per frame")
+        used = [np.zeros(0, np.int64) if f.detection is None else f.detection for f in frames]
+        found = recover(boxes, ids, frame, detections, used, times, params.recover)
+        if found.ids.size:
+            changed = True
+            boxes = Boxes.concat([boxes, found.boxes])
+            ids = np.concatenate([ids, found.ids])
+            matched = np.concatenate([matched, np.ones(found.ids.size, dtype=bool)])
+            frame = np.concatenate([frame, found.frame])
+    if changed:  # the tracker's track means (``output``) survive the cuts and additions
+        output = stats.output[np.searchsorted(uid, ids)]
         uid, track = np.unique(ids, return_inverse=True)
         stats = _stats(boxes.score, matched, track, uid.size)
         stats = TrackStats(

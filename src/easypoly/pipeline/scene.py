@@ -81,7 +81,9 @@ def run_scene(config: TrackerConfig | Mapping[str, Any], scene: SceneInput) -> S
     if config.offline.enabled:
         from easypoly.offline import postprocess
 
-        tracks = postprocess(tracks, scene.timestamps, config.offline.params(config.classes))
+        tracks = postprocess(
+            tracks, scene.timestamps, config.offline.params(config.classes), scene.frames
+        )
     return SceneResult(scene.name, scene.sample_tokens, tracks, tracker.num_ids_issued)
 
 

@@ -170,16 +170,14 @@ def track_sequence(
         raise InputError(f"detections: frame {frames.max()} beyond the seqmap's {n_frames} frames")
     order = np.argsort(frames, kind="stable")
     bounds = np.searchsorted(frames[order], np.arange(n_frames + 1))
-    tracks = [
-        tracker.step(f / KITTI_FRAME_RATE, boxes.take(order[bounds[f] : bounds[f + 1]]))
-        for f in range(n_frames)
-    ]
+    inputs = [boxes.take(order[bounds[f] : bounds[f + 1]]) for f in range(n_frames)]
+    tracks = [tracker.step(f / KITTI_FRAME_RATE, inputs[f]) for f in range(n_frames)]
     offline = tracker.config.offline
     if offline.enabled:
         from easypoly.offline import postprocess
 
         times = np.arange(n_frames) / KITTI_FRAME_RATE
-        tracks = postprocess(tracks, times, offline.params(tracker.config.classes))
+        tracks = postprocess(tracks, times, offline.params(tracker.config.classes), inputs)
     if box2d not in BOX2D_MODES:
         raise ValueError(f"box2d must be one of {', '.join(BOX2D_MODES)}, got {box2d!r}")
     det_bbox = None
