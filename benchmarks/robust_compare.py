@@ -31,6 +31,7 @@ NO_ADDITIONS = {
     "association.low_score.enabled": False,
     "filter.dmm.weight_floor": 0.0,
     "filter.flip_heading": False,
+    "motion.model.car": "ctra",
 }
 #: The paper's ablation, built up from Fast-Poly (OS): DTO, then DMM (confidence-weighted update
 #: with w = score, adaptive R / Q), then the life-cycle adjustment (LM: score filter, decay,
@@ -48,10 +49,11 @@ ABLATION = {
     ),
     "+ low-score stage": (
         "easypoly",
-        {"filter.dmm.weight_floor": 0.0, "filter.flip_heading": False},
+        {"filter.dmm.weight_floor": 0.0, "filter.flip_heading": False, "motion.model.car": "ctra"},
     ),
-    "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False}),
-    "+ heading flip (= easypoly)": ("easypoly", {}),
+    "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False, "motion.model.car": "ctra"}),
+    "+ heading flip": ("easypoly", {"motion.model.car": "ctra"}),
+    "+ CA for cars (= easypoly)": ("easypoly", {}),
 }
 HEADLINE = {"fastpoly": ("fastpoly", {}), "easypoly": ("easypoly", {})}
 MATCHERS = {

@@ -161,7 +161,8 @@ def test_easypoly_equals_paper():
     assert c.association.stage1.metric == base.association.stage1.metric
     assert c.association.stage2.metric == base.association.stage2.metric
     assert c.lifecycle.death.mode == base.lifecycle.death.mode
-    assert c.motion.model == base.motion.model
+    # the baseline's motion models, but cars at constant acceleration (an addition)
+    assert resolved(c.motion.model) == {**resolved(base.motion.model), "car": "ca"}
 
 
 def test_ablation_chain_ends_at_easypoly():
@@ -176,7 +177,9 @@ def test_ablation_chain_ends_at_easypoly():
     easy, base = load_config("easypoly"), os_
     free = easy.model_copy(
         update={
-            "motion": easy.motion.model_copy(update={"params": base.motion.params}),
+            "motion": easy.motion.model_copy(
+                update={"params": base.motion.params, "model": base.motion.model}
+            ),
             "association": easy.association.model_copy(
                 update={
                     "stage1": base.association.stage1,
@@ -398,9 +401,9 @@ def test_builders_mirror_components():
     )
     tf = c.filter.track_filter(c.motion.build("car"))
     clamp = AdaptiveNoise(scale_min=c.filter.dmm.scale_min, scale_max=c.filter.dmm.scale_max)
-    # Fast-Poly's fixed noise with DMM on top, and the heading flip (an addition)
+    # Fast-Poly's fixed noise with DMM on top, and the heading flip and CA (additions)
     assert tf.confidence_weighting and tf.adaptive == clamp and tf.flip_heading
-    assert tf.weight_floor == 0.75 and tf.model.name == "ctra"
+    assert tf.weight_floor == 0.75 and tf.model.name == "ca"
     assert dict(tf.model.r_fixed) == {"pos": 3.5, "vel": 3.5, "yaw": 3.5}
     off = load_config("fastpoly").filter.track_filter(c.motion.build("car"))
     assert not off.confidence_weighting and off.adaptive is None

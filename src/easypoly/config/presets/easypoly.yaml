@@ -17,6 +17,11 @@ preprocess:
     scale: {default: 1.0, bicycle: 1.4, pedestrian: 1.1}   # Scale-NMS on bicycle, pedestrian
 
 motion:
+  # addition: cars at constant acceleration (linear Kalman filter; Fast-Poly: CTRA), the
+  # heading a random walk measured from the boxes. Taken by the robust_check rule (train
+  # only): objective +7.04 -> +7.70, pedestrian gain unchanged (CV +7.29, Bicycle +6.48; CA for
+  # bus and truck too +7.66)
+  model: {car: ca}
   # Free: Fast-Poly's fixed noise with Q x 0.78 and R x 3.5 (smoother tracks).
   params:
     bus: &ctra_noise
