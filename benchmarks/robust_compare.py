@@ -25,13 +25,15 @@ from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
 
 DTO_DMM = {"association.matcher": "dto", "filter.dmm.enabled": True}
+#: Fast-Poly's motion models of the classes easypoly tracks at constant acceleration
+FASTPOLY_MODELS = {"motion.model.car": "ctra", "motion.model.bicycle": "bicycle"}
 #: the additions beyond the paper, switched back off
 NO_ADDITIONS = {
     "lifecycle.hits_tau": 0.0,
     "association.low_score.enabled": False,
     "filter.dmm.weight_floor": 0.0,
     "filter.flip_heading": False,
-    "motion.model.car": "ctra",
+    **FASTPOLY_MODELS,
 }
 #: The paper's ablation, built up from Fast-Poly (OS): DTO, then DMM (confidence-weighted update
 #: with w = score, adaptive R / Q), then the life-cycle adjustment (LM: score filter, decay,
@@ -49,11 +51,11 @@ ABLATION = {
     ),
     "+ low-score stage": (
         "easypoly",
-        {"filter.dmm.weight_floor": 0.0, "filter.flip_heading": False, "motion.model.car": "ctra"},
+        {"filter.dmm.weight_floor": 0.0, "filter.flip_heading": False, **FASTPOLY_MODELS},
     ),
-    "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False, "motion.model.car": "ctra"}),
-    "+ heading flip": ("easypoly", {"motion.model.car": "ctra"}),
-    "+ CA for cars (= easypoly)": ("easypoly", {}),
+    "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False, **FASTPOLY_MODELS}),
+    "+ heading flip": ("easypoly", FASTPOLY_MODELS),
+    "+ CA for cars and bicycles (= easypoly)": ("easypoly", {}),
 }
 HEADLINE = {"fastpoly": ("fastpoly", {}), "easypoly": ("easypoly", {})}
 MATCHERS = {

@@ -161,8 +161,8 @@ def test_easypoly_equals_paper():
     assert c.association.stage1.metric == base.association.stage1.metric
     assert c.association.stage2.metric == base.association.stage2.metric
     assert c.lifecycle.death.mode == base.lifecycle.death.mode
-    # the baseline's motion models, but cars at constant acceleration (an addition)
-    assert resolved(c.motion.model) == {**resolved(base.motion.model), "car": "ca"}
+    # the baseline's motion models, but cars and bicycles at constant acceleration (an addition)
+    assert resolved(c.motion.model) == {**resolved(base.motion.model), "car": "ca", "bicycle": "ca"}
 
 
 def test_ablation_chain_ends_at_easypoly():
@@ -360,8 +360,10 @@ def test_components_from_config():
     for name in c.classes:
         model, kwargs = c.motion.model_kwargs(name)
         assert make_model(model, **kwargs).name == model
-    bike = make_model(*c.motion.model_kwargs("bicycle")[:1], **c.motion.model_kwargs("bicycle")[1])
-    assert (bike.wheelbase_ratio, bike.rear_ratio) == (0.6, 0.3)
+    moto = make_model(
+        *c.motion.model_kwargs("motorcycle")[:1], **c.motion.model_kwargs("motorcycle")[1]
+    )
+    assert (moto.wheelbase_ratio, moto.rear_ratio) == (0.6, 0.3)
     p = c.lifecycle.params("pedestrian")
     assert (p.max_age, p.decay, p.death_threshold) == (20, 0.18, 0.14)
     c = load_config(

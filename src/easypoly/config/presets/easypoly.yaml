@@ -17,11 +17,12 @@ preprocess:
     scale: {default: 1.0, bicycle: 1.4, pedestrian: 1.1}   # Scale-NMS on bicycle, pedestrian
 
 motion:
-  # addition: cars at constant acceleration (linear Kalman filter; Fast-Poly: CTRA), the
-  # heading a random walk measured from the boxes. Taken by the robust_check rule (train
-  # only): objective +7.04 -> +7.70, pedestrian gain unchanged (CV +7.29, Bicycle +6.48; CA for
-  # bus and truck too +7.66)
-  model: {car: ca}
+  # addition: cars and bicycles at constant acceleration (linear Kalman filter; Fast-Poly:
+  # CTRA and Bicycle), the heading a random walk measured from the boxes. Taken one after the
+  # other by the robust_check rule (train only), the pedestrian gain unchanged by both: cars
+  # objective +7.04 -> +7.70 (CV +7.29, Bicycle +6.48; CA for bus and truck too +7.66), then
+  # bicycles +7.70 -> +9.15 (CTRA +7.51; motorcycles too +9.18, not taken)
+  model: {car: ca, bicycle: ca}
   # Free: Fast-Poly's fixed noise with Q x 0.78 and R x 3.5 (smoother tracks).
   params:
     bus: &ctra_noise
