@@ -1,7 +1,10 @@
 # Easy-Poly (the paper): Fast-Poly plus DTO association, DMM filtering and the life-cycle
-# adjustment (LM), with the parameters the paper leaves free chosen for robustness and three
-# additions beyond the paper. The ablation (benchmarks/robust_compare.py --tables ablation)
-# builds it up from fastpoly: + DTO, + DMM, + LM (easypoly_lm), + free parameters, + additions.
+# adjustment (LM), with the parameters the paper leaves free chosen for robustness and additions
+# beyond the paper (hit-count score factor, low-score stage, DMM weight floor, heading flip,
+# constant acceleration for cars and bicycles). The ablation (benchmarks/robust_compare.py
+# --tables ablation) builds it up from fastpoly: + DTO, + DMM, + LM (easypoly_lm), + free
+# parameters, + each addition. Changes after the search were taken by the rule of
+# benchmarks/robust_check.py (train only), as the comments below say.
 #
 # Free parameters and additions were chosen with benchmarks/robust_tune.py on TRAIN data only:
 # the KITTI train sequences as nuScenes-format levels clean / hard / model (easypoly kitti
