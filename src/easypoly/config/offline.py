@@ -107,8 +107,8 @@ class OfflineConfig(_Section):
 
     def params(self, classes: tuple[str, ...]) -> OfflineParams:
         """The :class:`easypoly.offline.OfflineParams` for ``classes`` (whatever ``enabled``)."""
-        from easypoly.classes import CLASS_ID
         from easypoly.offline import OfflineParams, RecoverParams, SmoothingParams
+        from easypoly.preprocess._classes import per_class_array
 
         s = self.smoothing
         smoothing = None
@@ -124,9 +124,7 @@ class OfflineConfig(_Section):
         r = self.recover
         recover = None
         if r.enabled and (r.head or r.tail):
-            gate = np.full(len(CLASS_ID), np.inf)
-            for name, value in r.gate.resolve(classes).items():
-                gate[CLASS_ID[name]] = value
+            gate = per_class_array(r.gate.resolve(classes), np.inf, "offline.recover.gate")
             recover = RecoverParams(r.head, r.tail, gate, r.min_score, r.max_miss)
         return OfflineParams(
             smoothing=smoothing,
