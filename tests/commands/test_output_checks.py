@@ -173,6 +173,9 @@ def test_ray_address_nobody_listens_on_fails_at_once(world, tmp_path, monkeypatc
 
 
 def test_ray_address_that_does_not_answer_times_out(tmp_path):
+    """A port that accepts connections and never speaks: an error naming the address, not a
+    hang. Ray up to 2.60 waits (our timeout's message); 2.61 gives up at once on its token
+    check (AuthenticationError, which we pass on)."""
     pytest.importorskip("ray", reason="the optional 'ray' extra is not installed")
     script = textwrap.dedent(
         """
@@ -201,4 +204,8 @@ def test_ray_address_that_does_not_answer_times_out(tmp_path):
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=240, env=env
     )
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "no answer from a Ray cluster within 2 s" in done.stdout
+    assert done.stdout.startswith("ERROR --address 127.0.0.1:"), done.stdout
+    assert (
+        "no answer from a Ray cluster within 2 s" in done.stdout
+        or "AuthenticationError" in done.stdout
+    ), done.stdout

@@ -42,8 +42,9 @@ def test_config_section_defaults_and_validation():
     config = load_config("easypoly")
     assert config.offline.enabled is False  # the online path stays the default
     params = load_config("easypoly", OFFLINE).offline.params(config.classes)
-    assert params.smoothing is not None and params.max_gap == 8
-    assert params.prune_min_length == 2 and params.trim_tail and params.rescore == "output"
+    assert params.smoothing is not None and params.max_gap == 12
+    assert params.prune_min_length == 2 and not params.trim_tail and params.rescore == "mean"
+    assert params.rescore_frame_weight == 0.35
     assert (params.recover.head_frames, params.recover.tail_frames) == (8, 0)
     assert params.smoothing.accel_noise == {name: 2.0 for name in config.classes}
     off = load_config(
@@ -135,9 +136,9 @@ def test_kitti_track_offline_fills_a_short_gap_and_composes_with_track_scores(tm
 
 def test_offline_beats_online_on_a_synthetic_world(tmp_path):
     """A synthetic world of 6 scenes x 40 samples (seed 40: not a tuning world of the preset),
-    default offline settings: offline AMOTA above online's, with fewer false positives (the
-    trimmed tails). Seen: AMOTA 0.740 online, 0.754 offline; FP 166 vs 126 (seed 41: 0.624 vs
-    0.642)."""
+    default offline settings: offline AMOTA above online's, with fewer misses (filled gaps,
+    recovered heads). Seen: AMOTA 0.783 online, 0.816 offline; FN 405 vs 369 (seed 41: 0.659
+    vs 0.763)."""
     world = simulate_world(tmp_path / "w", scenes=6, samples=40, seed=40)
     split = load_split(world.dataroot, world.version, world.split)
     scenes = scene_inputs(split, read_detections(world.detections_path, split))
@@ -149,4 +150,4 @@ def test_offline_beats_online_on_a_synthetic_world(tmp_path):
         metrics.append(evaluate_fast(world.dataroot, world.version, world.split, path))
     online, offline = metrics
     assert offline["amota"] > online["amota"] + 0.005, (online["amota"], offline["amota"])
-    assert offline["fp"] < online["fp"]
+    assert offline["fn"] < online["fn"]

@@ -203,6 +203,27 @@ def test_rescoring_gives_every_box_the_track_score_of_its_matched_boxes(mode, ex
         assert out[(0, 1)][3] == pytest.approx(0.0 if mode == "length" else 0.3)
 
 
+@pytest.mark.parametrize("weight", [0.0, 0.25, 1.0])
+def test_frame_weight_blends_the_track_score_with_each_box_score_geometrically(weight):
+    """track^(1 - a) x own^a: the ranking within a track survives (a predicted box stays below
+    its track's matched ones), and a = 1 keeps the tracker's scores."""
+    rows = [
+        (0, 0, 0.0, 0.0, 0.0, 0.4, True), (1, 0, 1.0, 0.0, 0.0, 0.1, False),
+        (2, 0, 2.0, 0.0, 0.0, 0.8, True),
+    ]  # fmt: skip
+    params = OfflineParams(rescore="mean", rescore_frame_weight=weight)
+    out = by_key(postprocess(scene(rows, 3), np.arange(3.0), params))
+    own = np.array([0.4, 0.1, 0.8])
+    np.testing.assert_allclose(
+        [out[(f, 0)][3] for f in range(3)], 0.6 ** (1 - weight) * own**weight
+    )
+
+
+def test_frame_weight_outside_the_unit_interval_is_refused():
+    with pytest.raises(ValueError, match="rescore_frame_weight must lie in"):
+        OfflineParams(rescore="mean", rescore_frame_weight=1.5)
+
+
 def test_extended_heads_go_back_at_the_first_box_velocity_and_stop_at_the_scene_start():
     rows = [(f, 4, 2.0 * f, -1.0, 0.1, 0.8, True) for f in range(3, 7)]
     rows += [(f, 9, 5.0, 5.0, 0.2, 0.6, True) for f in range(1, 4)]

@@ -126,10 +126,11 @@ def test_postprocess_needs_the_detections():
 
 def test_the_pipeline_recovers_the_weak_start_of_a_track():
     """A car whose first three detections fall under the score filter: online its track starts
-    at frame 3; offline with recovery it covers the whole scene at one track score."""
+    at frame 3; offline with recovery it covers the whole scene at one track score (frame
+    weight 0)."""
     detections = tuple(dets([car_at(f, score=0.05 if f < 3 else 0.8)]) for f in range(8))
     scene = SceneInput("s", tuple(f"t{f}" for f in range(8)), TIMES, detections)
-    base = {"offline.enabled": True}
+    base = {"offline.enabled": True, "offline.rescore.frame_weight": 0.0}
     plain = run_scene(load_config("easypoly", {**base, "offline.recover.enabled": False}), scene)
     assert [len(t) for t in plain.tracks] == [0, 0, 0, 1, 1, 1, 1, 1]
     config = load_config("easypoly", base)

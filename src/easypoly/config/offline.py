@@ -42,11 +42,11 @@ class OfflineGapsConfig(_Section):
     """Boxes for the frames a track is absent from between two of its boxes."""
 
     enabled: bool = True
-    #: longest gap filled (frames). 8: chosen on the train conditions (benchmarks/robust_check.py,
-    #: offline objective +9.40 at 3, +10.53 at 5, +11.42 at 8, +11.51 at 12)
-    max_gap: PositiveInt = 8
+    #: longest gap filled (frames). 12: chosen on the train conditions with the rest of the
+    #: offline defaults (benchmarks/robust_check.py; see OfflineRescoreConfig)
+    max_gap: PositiveInt = 12
     #: a filled box scores this x the lower score of the two boxes around its gap
-    score_scale: UnitFloat = 0.5
+    score_scale: UnitFloat = 1.0
 
 
 class OfflinePruneConfig(_Section):
@@ -56,21 +56,26 @@ class OfflinePruneConfig(_Section):
     enabled: bool = True
     min_length: PositiveInt = 2
     min_score: Threshold = 0.1
-    #: also drop each track's predicted boxes after its last matched box
-    trim_tail: bool = True
+    #: also drop each track's predicted boxes after its last matched box (off: scored in the
+    #: camera's view they are mostly true, the object still there and its detections missed)
+    trim_tail: bool = False
 
 
 class OfflineRescoreConfig(_Section):
-    """One score for every box of a track: ``output`` (default), the mean score of every box
-    the tracker output for it, predicted ones included, before pruning and trimming: the
-    evaluations' ranking of the tracks, which the decayed scores of predicted boxes make a
-    good one, survives the cuts; or from its matched boxes' scores: ``mean``, ``max``,
-    ``length`` (mean x (1 - exp(-n / length_scale)), n matched boxes); or ``none``: keep the
-    per-frame scores (see the README)."""
+    """A track score for every box of a track, blended with the box's own: from its matched
+    boxes' scores, ``mean`` (default), ``max``, ``length`` (mean x (1 - exp(-n /
+    length_scale)), n matched boxes); ``output``, the mean score of every box the tracker
+    output for it, predicted ones included, before pruning; or ``none``: keep the per-frame
+    scores. Mean, a = 0.35, with gaps of up to 12 frames filled at score scale 1 and no tail
+    trimming: chosen on the train conditions (benchmarks/robust_check.py, offline objective
+    +9.14 before, +11.38 after, pedestrian gain +10.37 -> +11.78; see the README)."""
 
-    mode: Literal["none", "output", "mean", "max", "length"] = "output"
+    mode: Literal["none", "output", "mean", "max", "length"] = "mean"
     #: frames (``length`` mode)
     length_scale: PositiveFloat = 20.0
+    #: a in [0, 1]: each box scores track^(1 - a) x own^a, its own score the tracker's (or a
+    #: filled box's): the ranking within a track survives; 0: every box the track's score
+    frame_weight: UnitFloat = 0.35
 
 
 class OfflineRecoverConfig(_Section):
@@ -135,6 +140,7 @@ class OfflineConfig(_Section):
             trim_tail=self.prune.enabled and self.prune.trim_tail,
             rescore=self.rescore.mode,
             rescore_length_scale=self.rescore.length_scale,
+            rescore_frame_weight=self.rescore.frame_weight,
             extend_head=self.extend_head,
             recover=recover,
         )

@@ -21,8 +21,9 @@ switched by :class:`OfflineParams`, in this order:
    after the last one; velocity becomes the smoothed (vx, vy); filled boxes take the smoothed
    values too. Boxes before the first matched box (the tracker confirms tracks on a match, so
    it outputs none) are left as they are. w, l, h become the track's median over its matched boxes;
-4. **rescore**: every box of a track gets one score from its matched boxes' scores
-   (:data:`RESCORE_MODES`);
+4. **rescore**: every box of a track gets its track's score from its matched boxes' scores
+   (:data:`RESCORE_MODES`), blended with its own as track^(1 - a) x own^a
+   (``rescore_frame_weight`` a; 0: one score per track);
 5. **extend heads**: each track gets ``extend_head`` boxes (``matched=False``) in the frames
    before its first one (not before the scene's first frame), extrapolated back from its first
    box at that box's velocity (centre x, y; z, size, heading and score as the first box's):
@@ -107,7 +108,8 @@ class OfflineParams:
     ``smoothing``: None = off. ``max_gap``: longest gap filled, in frames (0 = off).
     ``prune_min_length`` (matched boxes; 0 = off) and ``prune_min_score``; ``trim_tail``: drop
     the predicted boxes after each track's last matched box. ``rescore``: a key of
-    :data:`RESCORE_MODES` or ``"none"``; ``rescore_length_scale`` in frames. ``extend_head``:
+    :data:`RESCORE_MODES` or ``"none"``; ``rescore_length_scale`` in frames;
+    ``rescore_frame_weight`` a in [0, 1]: a box scores track^(1 - a) x own^a. ``extend_head``:
     frames added before each track's first box (0 = off). ``recover``: None = off.
     """
 
@@ -119,6 +121,7 @@ class OfflineParams:
     trim_tail: bool = False
     rescore: str = "none"
     rescore_length_scale: float = 20.0
+    rescore_frame_weight: float = 0.0
     extend_head: int = 0
     recover: RecoverParams | None = None
 
@@ -126,6 +129,10 @@ class OfflineParams:
         if self.rescore != "none" and self.rescore not in RESCORE_MODES:
             known = ", ".join(["none", *RESCORE_MODES])
             raise ValueError(f"unknown rescore mode {self.rescore!r} (known: {known})")
+        if not 0.0 <= self.rescore_frame_weight <= 1.0:
+            raise ValueError(
+                f"rescore_frame_weight must lie in [0, 1], got {self.rescore_frame_weight}"
+            )
 
 
 @dataclass(frozen=True)
@@ -219,7 +226,12 @@ def postprocess(
     if params.smoothing is not None:
         _smooth(cells, is_matched, cell_time, label, center, size, yaw, velocity, params.smoothing)
     if params.rescore != "none":
-        score = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)[cells.track]
+        track_score = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)
+        a = params.rescore_frame_weight
+        own = np.maximum(score, 0.0)
+        score = track_score[cells.track]
+        if a > 0.0:
+            score = score ** (1.0 - a) * own**a
     out = np.flatnonzero(emit)
     out_frame = cells.frame[out]
     result = TrackBoxes(

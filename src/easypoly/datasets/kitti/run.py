@@ -282,7 +282,7 @@ def track_split(
     ``scores``: ``"frame"`` keeps the tracker's score of each frame (what an online user
     sees); ``"track"`` gives every row its track's mean (:func:`track_level_scores`; offline,
     after the sequence; with ``config.offline.enabled``: the mean of the post-processed scores,
-    already one per track unless ``offline.rescore.mode`` is none, made exact in binary).
+    made exact in binary).
     ``box2d``: the 2D boxes written (:data:`BOX2D_MODES`, see :func:`track_sequence`).
     ``score_out`` (:data:`SCORE_OUTPUTS`): ``"detector"`` writes each score in the detections'
     own scale (:func:`detector_scale_scores` with ``inputs.score_scale`` and
