@@ -174,8 +174,8 @@ def test_ray_address_nobody_listens_on_fails_at_once(world, tmp_path, monkeypatc
 
 def test_ray_address_that_does_not_answer_times_out(tmp_path):
     """A port that accepts connections and never speaks: an error naming the address, not a
-    hang. Ray up to 2.60 waits (our timeout's message); 2.61 gives up at once on its token
-    check (AuthenticationError, which we pass on)."""
+    hang. Ray up to 2.60 waits (our timeout's message); 2.61 fails within the timeout on its
+    token check (AuthenticationError, which we pass on)."""
     pytest.importorskip("ray", reason="the optional 'ray' extra is not installed")
     script = textwrap.dedent(
         """

@@ -226,12 +226,9 @@ def postprocess(
     if params.smoothing is not None:
         _smooth(cells, is_matched, cell_time, label, center, size, yaw, velocity, params.smoothing)
     if params.rescore != "none":
-        track_score = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)
+        track = RESCORE_MODES[params.rescore](stats, params.rescore_length_scale)[cells.track]
         a = params.rescore_frame_weight
-        own = np.maximum(score, 0.0)
-        score = track_score[cells.track]
-        if a > 0.0:
-            score = score ** (1.0 - a) * own**a
+        score = track if a == 0.0 else track ** (1.0 - a) * np.maximum(score, 0.0) ** a
     out = np.flatnonzero(emit)
     out_frame = cells.frame[out]
     result = TrackBoxes(
