@@ -57,12 +57,18 @@ class Condition:
 
 
 def kitti_conditions(
-    data: Path, cache: Path, part: str, levels: tuple[str, ...] = KITTI_LEVELS, seed: int = 0
+    data: Path,
+    cache: Path,
+    part: str,
+    levels: tuple[str, ...] = KITTI_LEVELS,
+    seed: int = 0,
+    phase: int = 0,
 ) -> list[Condition]:
-    """The KITTI-derived conditions of ``part`` ("train" / "val"), converted into ``cache`` once."""
+    """The KITTI-derived conditions of ``part`` ("train" / "val"), converted into ``cache`` once
+    (key frames from KITTI frame ``phase`` of each sequence: 0 to 4)."""
     from easypoly.datasets.kitti.nuscenes_export import VERSION, export_benchmark
 
-    out = cache / f"kitti-{part}"
+    out = cache / (f"kitti-{part}" if phase == 0 else f"kitti-{part}-phase-{phase}")
     split = f"kitti_{part}"
     missing = [lv for lv in levels if not (out / f"detections_{lv}.json").is_file()]
     if missing or not (out / VERSION / "sample.json").is_file():
@@ -74,6 +80,7 @@ def kitti_conditions(
             levels=tuple(levels),
             seed=seed,
             split=split,
+            phase=phase,
         )
     return [
         Condition(
@@ -123,15 +130,25 @@ WIDE_SYNTH_SEEDS = {"train": (10, 11, 12), "val": (0, 1, 2)}
 
 
 def wide_conditions(
-    data: Path, cache: Path, part: str, seeds: tuple[int, ...] = (0, 1, 2)
+    data: Path,
+    cache: Path,
+    part: str,
+    seeds: tuple[int, ...] = (0, 1, 2),
+    phases: tuple[int, ...] = (0,),
 ) -> list[Condition]:
     """More draws of the same conditions, for decisions a single draw cannot carry: the clean
     level, the hard and model levels with each detection-noise ``seeds`` (named
     ``kitti-hard@1`` ...), and a synthetic world per :data:`WIDE_SYNTH_SEEDS` seed (``synth@11``
-    ...). The first seed of each is the condition :func:`conditions` gives."""
+    ...). The first seed of each is the condition :func:`conditions` gives. Each further key
+    frame phase of ``phases`` (1 to 4) adds the three KITTI levels with key frames from that
+    KITTI frame on (named ``kitti-clean~2`` ...): other PointRCNN detections and other frames
+    of the same trajectories, at the same 2 Hz."""
     from dataclasses import replace
 
     out = []
+    for phase in (p for p in phases if p != 0):
+        for c in kitti_conditions(data, cache, part, phase=phase):
+            out.append(replace(c, name=f"{c.name}~{phase}"))
     for k, seed in enumerate(seeds):
         levels = KITTI_LEVELS if k == 0 else tuple(lv for lv in KITTI_LEVELS if lv != "clean")
         where = cache if k == 0 else cache / f"seed-{seed}"

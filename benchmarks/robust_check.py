@@ -14,6 +14,11 @@ their mean + minimum (the tuning objective), and the pedestrian gain per group.
 The adoption rule used for the preset's ``filter.flip_heading`` (easypoly.yaml): a change is
 taken if it raises the objective by at least 0.5 points and does not lower the mean pedestrian
 gain.
+
+``--phases 0 1 2 3 4`` adds the three KITTI levels keyed from KITTI frames 1 to 4 (the same
+trajectories at the same 2 Hz, other frames and other PointRCNN detections) to their groups:
+five clean draws instead of one. The phase-0 clean level alone was a lucky draw for pedestrians
+(easypoly's pedestrian gain there +18.4; at phases 1 to 4 -5.1, +0.8, +5.2, +7.7).
 """
 
 from __future__ import annotations
@@ -37,11 +42,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache", type=Path, default=Path("runs/conditions"))
     parser.add_argument("--part", choices=("train", "val"), default="train")
     parser.add_argument("--variants", type=Path, default=None, help="JSON {name: overrides}")
+    parser.add_argument(
+        "--phases",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="KITTI key frame phases (0-4; default 0): each further one adds the three KITTI "
+        "levels keyed from that frame on to their groups",
+    )
     args = parser.parse_args(argv)
     variants = {"easypoly": {}}
     if args.variants is not None:
         variants.update(json.loads(args.variants.read_text()))
-    runners = [Runner(c) for c in wide_conditions(args.data, args.cache, args.part)]
+    conds = wide_conditions(args.data, args.cache, args.part, phases=tuple(args.phases))
+    runners = [Runner(c) for c in conds]
     base = {r.condition.name: r.summary("fastpoly")["label_metrics"] for r in runners}
     print(f"{args.part}: " + ", ".join(r.condition.name for r in runners))
     print("| variant | objective | clean / hard / model / synth | pedestrian |")

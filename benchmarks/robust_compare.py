@@ -25,8 +25,13 @@ from easypoly.eval.bootstrap import draw_amota, paired_bootstrap, scene_draws
 from easypoly.eval.nuscenes.fast import metrics_from_prepared
 
 DTO_DMM = {"association.matcher": "dto", "filter.dmm.enabled": True}
-#: Fast-Poly's motion models of the classes easypoly tracks at constant acceleration
-FASTPOLY_MODELS = {"motion.model.car": "ctra", "motion.model.bicycle": "bicycle"}
+#: Fast-Poly's motion models of the classes easypoly tracks at constant acceleration (cars,
+#: bicycles) or velocity (pedestrians)
+FASTPOLY_MODELS = {
+    "motion.model.car": "ctra",
+    "motion.model.bicycle": "bicycle",
+    "motion.model.pedestrian": "ctra",
+}
 #: the additions beyond the paper, switched back off
 NO_ADDITIONS = {
     "lifecycle.hits_tau": 0.0,
@@ -55,7 +60,7 @@ ABLATION = {
     ),
     "+ DMM weight floor": ("easypoly", {"filter.flip_heading": False, **FASTPOLY_MODELS}),
     "+ heading flip": ("easypoly", FASTPOLY_MODELS),
-    "+ CA for cars and bicycles (= easypoly)": ("easypoly", {}),
+    "+ CA for cars and bicycles, CV for pedestrians (= easypoly)": ("easypoly", {}),
 }
 HEADLINE = {"fastpoly": ("fastpoly", {}), "easypoly": ("easypoly", {})}
 MATCHERS = {

@@ -140,8 +140,9 @@ def test_easypoly_equals_paper():
     }
     assert set(resolved(c.preprocess.nms.threshold).values()) == {0.08}
     scaled = {k for k, v in resolved(c.preprocess.nms.scale).items() if v != 1.0}
-    assert scaled == {"bicycle", "pedestrian"}
-    assert resolved(c.lifecycle.score_predict.decay) == {
+    assert scaled == {"bicycle"}  # Fast-Poly also scales pedestrians (1.1): a free parameter
+    paper_decay = resolved(load_config("fastpoly+easypoly_lm").lifecycle.score_predict.decay)
+    assert paper_decay == {
         "pedestrian": 0.18,
         "car": 0.26,
         "truck": 0.28,
@@ -150,6 +151,8 @@ def test_easypoly_equals_paper():
         "bicycle": 0.24,
         "bus": 0.24,
     }
+    # the paper's rates, but a missed pedestrian decays at Fast-Poly's 0.56 (a free choice)
+    assert resolved(c.lifecycle.score_predict.decay) == {**paper_decay, "pedestrian": 0.56}
     assert set(resolved(c.lifecycle.max_age).values()) == {20}
     assert (c.motion.bicycle.wheelbase_ratio, c.motion.bicycle.rear_ratio) == (0.6, 0.3)
     dmm = c.filter.dmm
@@ -161,8 +164,14 @@ def test_easypoly_equals_paper():
     assert c.association.stage1.metric == base.association.stage1.metric
     assert c.association.stage2.metric == base.association.stage2.metric
     assert c.lifecycle.death.mode == base.lifecycle.death.mode
-    # the baseline's motion models, but cars and bicycles at constant acceleration (an addition)
-    assert resolved(c.motion.model) == {**resolved(base.motion.model), "car": "ca", "bicycle": "ca"}
+    # the baseline's motion models, but cars and bicycles at constant acceleration and
+    # pedestrians at constant velocity (additions)
+    assert resolved(c.motion.model) == {
+        **resolved(base.motion.model),
+        "car": "ca",
+        "bicycle": "ca",
+        "pedestrian": "cv",
+    }
 
 
 def test_ablation_chain_ends_at_easypoly():
@@ -177,6 +186,13 @@ def test_ablation_chain_ends_at_easypoly():
     easy, base = load_config("easypoly"), os_
     free = easy.model_copy(
         update={
+            "preprocess": easy.preprocess.model_copy(
+                update={
+                    "nms": easy.preprocess.nms.model_copy(
+                        update={"scale": base.preprocess.nms.scale}
+                    )
+                }
+            ),
             "motion": easy.motion.model_copy(
                 update={"params": base.motion.params, "model": base.motion.model}
             ),
@@ -193,6 +209,7 @@ def test_ablation_chain_ends_at_easypoly():
                     "punish_num": base.lifecycle.punish_num,
                     "score_update": base.lifecycle.score_update,
                     "hits_tau": base.lifecycle.hits_tau,
+                    "score_predict": plus_lm.lifecycle.score_predict,
                 }
             ),
             "filter": easy.filter.model_copy(
@@ -365,7 +382,7 @@ def test_components_from_config():
     )
     assert (moto.wheelbase_ratio, moto.rear_ratio) == (0.6, 0.3)
     p = c.lifecycle.params("pedestrian")
-    assert (p.max_age, p.decay, p.death_threshold) == (20, 0.18, 0.14)
+    assert (p.max_age, p.decay, p.death_threshold) == (20, 0.56, 0.14)
     c = load_config(
         "fastpoly", {"motion.params.car": {"jerk_std": 3.0}, "motion.params.default.pos_std": 0.7}
     )

@@ -132,13 +132,30 @@ def test_scene_chunks_merge_a_short_last_chunk() -> None:
     assert layout.samples.tolist() == [40, 40, 10, 16]
     assert layout.frames(1)[:3].tolist() == [200, 205, 210] and layout.frames(2)[-1] == 445
     assert layout.key_dt == 0.5 and scene_layout([("0001", 447)], rate=10).key_dt == 0.1
+    shifted = scene_layout([("0001", 447), ("0012", 78)], rate=2, scene_samples=40, phase=1)
+    assert shifted.samples.tolist() == [40, 40, 10, 16]  # frames 1, 6, ..., 446
+    assert shifted.frames(1)[:2].tolist() == [201, 206] and shifted.frames(2)[-1] == 446
+    on_key, scene, key = shifted.locate("0001", np.array([0, 1, 6, 201, 446]))
+    assert on_key.tolist() == [False, True, True, True, True]
+    assert scene.tolist() == [0, 0, 1, 2] and key.tolist() == [0, 1, 0, 9]
+    # With phase 4 the last 9 key frames (< 40 / 4) join the second scene.
+    assert scene_layout([("0001", 447)], rate=2, phase=4).samples.tolist() == [40, 49]
+    with pytest.raises(InputError, match="phase must be"):
+        scene_layout([("0001", 447)], rate=2, phase=5)
 
 
 @pytest.mark.parametrize(
-    ("rate", "frames", "dt_us"), [(2, [0, 5, 10, 15, 20], 500_000), (10, list(range(23)), 100_000)]
+    ("rate", "phase", "frames", "dt_us"),
+    [
+        (2, 0, [0, 5, 10, 15, 20], 500_000),
+        (2, 3, [3, 8, 13, 18], 500_000),
+        (10, 0, list(range(23)), 100_000),
+    ],
 )
-def test_key_frames(tiny: dict, tmp_path: Path, rate: int, frames: list[int], dt_us: int) -> None:
-    summary = _export(tiny, tmp_path / "out", rate=rate, levels=("clean",))
+def test_key_frames(
+    tiny: dict, tmp_path: Path, rate: int, phase: int, frames: list[int], dt_us: int
+) -> None:
+    summary = _export(tiny, tmp_path / "out", rate=rate, phase=phase, levels=("clean",))
     t = _tables(tmp_path / "out")
     scene = next(s for s in t["scene"] if s["name"] == "kitti-0000-00")
     samples = [s for s in t["sample"] if s["scene_token"] == scene["token"]]
@@ -157,11 +174,14 @@ def test_key_frames(tiny: dict, tmp_path: Path, rate: int, frames: list[int], dt
     )
     assert len(inst) == len(t["instance"])
     assert summary.samples == len(t["sample"]) and summary.split == "kitti_mini"
-    # Detections cover every sample; the frame-3 PointRCNN box exists only at 10 Hz.
-    results = json.loads((tmp_path / "out" / "detections_clean.json").read_text())["results"]
-    assert set(results) == {s["token"] for s in t["sample"]}
-    scores = [b["detection_score"] for boxes in results.values() for b in boxes]
-    assert (1 / (1 + np.exp(-5.0)) in scores) == (rate == 10)
+    # Detections cover every sample; the frame-3 PointRCNN box exists only where frame 3 is a
+    # key frame, the other PointRCNN boxes (frames 0, 5, ..., 20) only at phase 0.
+    results = json.loads((tmp_path / "out" / "detections_clean.json").read_text())
+    assert set(results["results"]) == {s["token"] for s in t["sample"]}
+    scores = [b["detection_score"] for boxes in results["results"].values() for b in boxes]
+    assert (1 / (1 + np.exp(-5.0)) in scores) == (3 in frames)
+    assert (1 / (1 + np.exp(-3.0)) in scores) == (phase == 0)
+    assert results["meta"]["kitti_export"]["phase"] == phase
 
 
 def test_scene_chunking_splits_instances(tiny: dict, tmp_path: Path) -> None:

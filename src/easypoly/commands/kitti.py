@@ -141,6 +141,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rate", type=int, default=2, help="key frames per second: 2 (default, nuScenes) or 10"
     )
     nus.add_argument(
+        "--phase",
+        type=int,
+        default=0,
+        help="KITTI frame of each sequence's first key frame, 0 (default) to 10/rate - 1: "
+        "another phase is another draw of the same trajectories at the same rate",
+    )
+    nus.add_argument(
         "--scene-samples",
         type=int,
         default=40,
@@ -223,6 +230,7 @@ def _to_nuscenes(args: argparse.Namespace) -> int:
         args.out,
         detections_dir=args.detections,
         rate=args.rate,
+        phase=args.phase,
         scene_samples=args.scene_samples,
         levels=tuple(args.levels or LEVELS),
         seed=args.seed,

@@ -17,15 +17,23 @@ base: [fastpoly, easypoly_lm]
 preprocess:
   nms:
     threshold: 0.08                         # every class (paper)
-    scale: {default: 1.0, bicycle: 1.4, pedestrian: 1.1}   # Scale-NMS on bicycle, pedestrian
+    # Scale-NMS on bicycles (Fast-Poly's 1.4); pedestrians unscaled (Fast-Poly: 1.1), taken by
+    # the robust_check rule over five key-frame phases (third step below)
+    scale: {default: 1.0, bicycle: 1.4, pedestrian: 1.0}
 
 motion:
   # addition: cars and bicycles at constant acceleration (linear Kalman filter; Fast-Poly:
   # CTRA and Bicycle), the heading a random walk measured from the boxes. Taken one after the
   # other by the robust_check rule (train only), the pedestrian gain unchanged by both: cars
   # objective +7.04 -> +7.70 (CV +7.29, Bicycle +6.48; CA for bus and truck too +7.66), then
-  # bicycles +7.70 -> +9.15 (CTRA +7.51; motorcycles too +9.18, not taken)
-  model: {car: ca, bicycle: ca}
+  # bicycles +7.70 -> +9.15 (CTRA +7.51; motorcycles too +9.18, not taken). Pedestrians at
+  # constant velocity: taken with the rule's conditions widened to five key-frame phases of
+  # the KITTI levels (robust_check.py --phases 0 1 2 3 4; the phase-0 clean level alone had
+  # been a lucky pedestrian draw, on which CV had lowered their gain). Three steps, one after
+  # the other: pedestrian score decay 0.56 (lifecycle below) +8.54 -> +9.06, pedestrian gain
+  # +6.1 -> +7.6; then CV +9.91, +9.3 (CA +9.77, +8.5); then pedestrian NMS unscaled +10.65,
+  # +10.9 (coasting +10.84, output for 3 frames +10.73: under the 0.5 step)
+  model: {car: ca, bicycle: ca, pedestrian: cv}
   # Free: Fast-Poly's fixed noise with Q x 0.78 and R x 3.5 (smoother tracks).
   params:
     bus: &ctra_noise
@@ -100,6 +108,11 @@ lifecycle:
   # lower; train only) took 2: objective +5.27 -> +7.04, pedestrian gain +7.9 -> +10.1 (3: +7.10;
   # on top of 2, coast and Fast-Poly's max_age gave +0.30 each, not taken)
   punish_num: 2
+  # a missed pedestrian's score x 0.56 per frame (Fast-Poly's rate) instead of the paper's 0.18
+  # (easypoly_lm; the other classes keep the paper's): first step of the phase-widened check
+  # (motion above; 0.4 and 0.7 score +9.20 and +9.25: a flat region)
+  score_predict:
+    decay: {pedestrian: 0.56}
   score_update: detection
   # addition: output score x (1 - exp(-hits / 1.3)): tracks with one or two hits, most of
   # them false positives, rank below established ones in AMOTA's threshold sweep

@@ -169,7 +169,7 @@ def read_clean_detections(
     sequence), detections of unlabelled objects (:func:`unlabelled_detections`) that cover no
     ground-truth box are left out.
     """
-    T, step = layout.max_samples, layout.step
+    T = layout.max_samples
     parts = []
     for seq in dict.fromkeys(layout.sequence):
         objects = read_detection_dir(root, seq, score="sigmoid")
@@ -178,15 +178,13 @@ def read_clean_detections(
                 f"{Path(root)}/*/{seq}.txt: detection frame {objects.frame.max()} beyond the "
                 f"seqmap's {n_frames[seq]} frames"
             )
-        objects = objects.take(objects.frame % step == 0)
+        on_key, scene, frame = layout.locate(seq, objects.frame)
+        objects = objects.take(on_key)
         unlabelled = (
             unlabelled_detections(objects, labels[seq])
             if labels is not None
             else np.zeros(len(objects), dtype=bool)
         )
-        scenes = np.flatnonzero(np.array(layout.sequence) == seq)
-        key = objects.frame // step
-        scene = scenes[np.searchsorted(layout.first_frame[scenes] // step, key, side="right") - 1]
         center, size, yaw = camera_to_ground(
             objects.location, objects.dimensions, objects.rotation_y
         )
@@ -195,7 +193,7 @@ def read_clean_detections(
         p = np.clip(objects.score, 1e-15, 1.0 - 1e-15)
         parts.append(
             (
-                scene * T + key - layout.first_frame[scene] // step,
+                scene * T + frame,
                 center,
                 size,
                 yaw,

@@ -15,7 +15,8 @@ By module (``datasets/kitti/``): ``nuscenes_layout`` (scenes and key frames),
   is the origin, and velocities are relative to the moving camera. Either way the devkit's class
   range (50 m car, 40 m pedestrian and bicycle) is the BEV distance from the camera.
 * **Key frames and scenes.** Key frames are every ``10 / rate``-th KITTI frame (2 Hz: frames 0, 5,
-  10, ... at 0.5 s; 10 Hz: every frame at 0.1 s). Each sequence is cut into consecutive scenes of
+  10, ... at 0.5 s; 10 Hz: every frame at 0.1 s), from frame ``phase`` (2 Hz, phase 2: frames 2,
+  7, 12, ...). Each sequence is cut into consecutive scenes of
   ``scene_samples`` key frames; a last chunk shorter than a quarter of that (fewer than 10 of
   40) joins the previous scene (:func:`scene_chunks`), a sequence shorter than that is one scene.
   Scenes are named ``kitti-<sequence>-<chunk>``; instances are per scene (a KITTI track id cut
@@ -103,6 +104,7 @@ def export_benchmark(
     *,
     detections_dir: str | os.PathLike[str] | None = None,
     rate: int = 2,
+    phase: int = 0,
     scene_samples: int = 40,
     levels: tuple[str, ...] = LEVELS,
     seed: int = 0,
@@ -113,6 +115,8 @@ def export_benchmark(
 ) -> ExportSummary:
     """Write the seqmap's dataroot under ``out`` and ``out/detections_<level>.json`` files.
 
+    ``phase``: the KITTI frame of each sequence's first key frame (0 to ``10 / rate - 1``; the
+    other phases give more draws of the same trajectories at the same rate).
     ``split`` defaults to ``kitti_<seqmap file stem>``; ``detections_dir`` (PointRCNN folder
     with Car/ Pedestrian/ Cyclist/) is needed by ``clean`` and ``hard``. ``ego_motion``:
     ``"labels"`` puts every sequence into a world frame by ego poses estimated from its labels
@@ -143,7 +147,7 @@ def export_benchmark(
         )
     seqmap = read_seqmap(seqmap_path)
     n_frames = dict(seqmap)
-    layout = scene_layout(seqmap, rate, scene_samples)
+    layout = scene_layout(seqmap, rate, scene_samples, phase)
     labels = {seq: read_sequence_labels(Path(labels_dir) / f"{seq}.txt", n) for seq, n in seqmap}
     all_rows = {seq: read_labels(Path(labels_dir) / f"{seq}.txt") for seq, _ in seqmap}
     poses = None
@@ -184,6 +188,7 @@ def export_benchmark(
         export = {
             "level": level,
             "rate": rate,
+            "phase": phase,
             "seqmap": str(seqmap_path),
             "ego_motion": ego_motion,
             "velocity": velocity if level != "model" else "model",

@@ -17,7 +17,9 @@ class SceneLayout:
 
     ``names`` (S,) ``kitti-<sequence>-<chunk>``; ``sequence`` (S,) KITTI sequence names;
     ``first_frame`` (S,) KITTI frame of key frame 0; ``samples`` (S,) key frames per scene;
-    ``step`` KITTI frames between key frames (5 at 2 Hz, 1 at 10 Hz).
+    ``step`` KITTI frames between key frames (5 at 2 Hz, 1 at 10 Hz); ``phase`` the KITTI frame
+    of each sequence's first key frame (0 <= phase < step: at 2 Hz, phase 2 keys frames 2, 7,
+    12, ...).
     """
 
     names: tuple[str, ...]
@@ -25,6 +27,7 @@ class SceneLayout:
     first_frame: np.ndarray
     samples: np.ndarray
     step: int
+    phase: int = 0
 
     @property
     def key_dt(self) -> float:
@@ -40,6 +43,19 @@ class SceneLayout:
         """(samples[scene],) KITTI frames of the key frames of ``scene``."""
         return self.first_frame[scene] + self.step * np.arange(self.samples[scene])
 
+    def locate(
+        self, sequence: str, frames: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the KITTI ``frames`` (N,) of ``sequence`` fall: (N,) bool, on a key frame; and
+        for those, their scene (index into ``names``) and key frame within it."""
+        frames = np.asarray(frames, dtype=np.int64)
+        on_key = (frames >= self.phase) & ((frames - self.phase) % self.step == 0)
+        key = (frames[on_key] - self.phase) // self.step
+        scenes = np.flatnonzero(np.array(self.sequence) == sequence)
+        starts = (self.first_frame[scenes] - self.phase) // self.step
+        chunk = np.searchsorted(starts, key, side="right") - 1
+        return on_key, scenes[chunk], key - starts[chunk]
+
 
 def scene_chunks(n_keys: int, scene_samples: int) -> list[tuple[int, int]]:
     """(first key frame, key frames) of the scenes cut from a sequence of ``n_keys`` key frames.
@@ -54,22 +70,26 @@ def scene_chunks(n_keys: int, scene_samples: int) -> list[tuple[int, int]]:
 
 
 def scene_layout(
-    seqmap: list[tuple[str, int]], rate: int = 2, scene_samples: int = 40
+    seqmap: list[tuple[str, int]], rate: int = 2, scene_samples: int = 40, phase: int = 0
 ) -> SceneLayout:
-    """The scenes of the sequences of ``seqmap`` [(sequence, frames)] at ``rate`` key frames/s."""
+    """The scenes of the sequences of ``seqmap`` [(sequence, frames)] at ``rate`` key frames/s,
+    the first key frame of each sequence at its KITTI frame ``phase``."""
     if rate < 1 or KITTI_HZ % rate:
         raise InputError(f"rate must divide {KITTI_HZ} (1, 2, 5 or 10 Hz), got {rate}")
     if scene_samples < 2:
         raise InputError(f"scene_samples must be at least 2, got {scene_samples}")
     step = KITTI_HZ // rate
+    if not 0 <= phase < step:
+        raise InputError(f"phase must be a KITTI frame in [0, {step}) at {rate} Hz, got {phase}")
     names, sequence, first, samples = [], [], [], []
     for seq, n_frames in seqmap:
-        if n_frames < 1:
-            raise InputError(f"seqmap: sequence {seq} has {n_frames} frames")
-        for chunk, (start, count) in enumerate(scene_chunks(-(-n_frames // step), scene_samples)):
+        if n_frames <= phase:
+            raise InputError(f"seqmap: sequence {seq} has {n_frames} frames (phase {phase})")
+        n_keys = -(-(n_frames - phase) // step)
+        for chunk, (start, count) in enumerate(scene_chunks(n_keys, scene_samples)):
             names.append(f"kitti-{seq}-{chunk:02d}")
             sequence.append(seq)
-            first.append(start * step)
+            first.append(phase + start * step)
             samples.append(count)
     return SceneLayout(
         names=tuple(names),
@@ -77,4 +97,5 @@ def scene_layout(
         first_frame=np.array(first, dtype=np.int64),
         samples=np.array(samples, dtype=np.int64),
         step=step,
+        phase=phase,
     )

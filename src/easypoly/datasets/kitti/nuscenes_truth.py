@@ -142,7 +142,7 @@ def labels_to_truth(
     :func:`~easypoly.sim.writer.write_dataroot` writes. An instance is a (scene,
     KITTI track id); its size is its first row's (KITTI gives one size per track).
     """
-    S, T, step = len(layout.names), layout.max_samples, layout.step
+    S, T = len(layout.names), layout.max_samples
     ego = np.zeros((S, T, 3))
     parts = []
     for seq in dict.fromkeys(layout.sequence):
@@ -150,12 +150,8 @@ def labels_to_truth(
         if poses is not None:
             for sc in scenes.tolist():
                 ego[sc, : layout.samples[sc]] = poses[seq][layout.frames(sc)]
-        objects = labels[seq]
-        on_key = objects.frame % step == 0
-        objects = objects.take(on_key)
-        key = objects.frame // step
-        chunk = np.searchsorted(layout.first_frame[scenes] // step, key, side="right") - 1
-        scene = scenes[chunk]
+        on_key, scene, frame = layout.locate(seq, labels[seq].frame)
+        objects = labels[seq].take(on_key)
         center, size, yaw = camera_to_ground(
             objects.location, objects.dimensions, objects.rotation_y
         )
@@ -167,7 +163,7 @@ def labels_to_truth(
         parts.append(
             {
                 "scene": scene,
-                "frame": key - layout.first_frame[scene] // step,
+                "frame": frame,
                 "track": objects.track_id,
                 "category": np.array([CAT[LABEL_CATEGORY[t]] for t in objects.obj_type], int),
                 "sitting": np.isin(objects.obj_type, ["Person", "Person_sitting"]),
