@@ -392,6 +392,12 @@ def test_cli_converts_then_tracks_and_evaluates(tiny: dict, tmp_path: Path, caps
         detections = out / f"detections_{level}.json"
         assert _track_and_eval(out, "mini_kitti", detections, tmp_path / f"{level}.json") == 0
     assert main([*args, "--rate", "3"]) == 2
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "p5"), "--phase", "5"]) == 2
+    assert "phase must be a KITTI frame in [0, 5)" in capsys.readouterr().err
+    assert main([*args, "--out", str(tmp_path / "p2"), "--phase", "2"]) == 0
+    meta = json.loads((tmp_path / "p2" / "detections_clean.json").read_text())["meta"]
+    assert meta["kitti_export"]["phase"] == 2
 
 
 def test_input_errors(tiny: dict, tmp_path: Path) -> None:
