@@ -43,6 +43,10 @@ class SceneLayout:
         """(samples[scene],) KITTI frames of the key frames of ``scene``."""
         return self.first_frame[scene] + self.step * np.arange(self.samples[scene])
 
+    def scenes_of(self, sequence: str) -> np.ndarray:
+        """Indices (into ``names``) of the scenes cut from ``sequence``, in time order."""
+        return np.flatnonzero(np.array(self.sequence) == sequence)
+
     def locate(
         self, sequence: str, frames: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -51,7 +55,7 @@ class SceneLayout:
         frames = np.asarray(frames, dtype=np.int64)
         on_key = (frames >= self.phase) & ((frames - self.phase) % self.step == 0)
         key = (frames[on_key] - self.phase) // self.step
-        scenes = np.flatnonzero(np.array(self.sequence) == sequence)
+        scenes = self.scenes_of(sequence)
         starts = (self.first_frame[scenes] - self.phase) // self.step
         chunk = np.searchsorted(starts, key, side="right") - 1
         return on_key, scenes[chunk], key - starts[chunk]

@@ -146,9 +146,8 @@ def labels_to_truth(
     ego = np.zeros((S, T, 3))
     parts = []
     for seq in dict.fromkeys(layout.sequence):
-        scenes = np.flatnonzero(np.array(layout.sequence) == seq)
         if poses is not None:
-            for sc in scenes.tolist():
+            for sc in layout.scenes_of(seq).tolist():
                 ego[sc, : layout.samples[sc]] = poses[seq][layout.frames(sc)]
         on_key, scene, frame = layout.locate(seq, labels[seq].frame)
         objects = labels[seq].take(on_key)
